@@ -1,0 +1,31 @@
+//! Bits of the `flags` field every sample carries (DESIGN §2).
+//!
+//! One namespace for all three sample kinds so that the per-tick CSV can store
+//! `state.flags | torque.flags` in one column without collisions.
+
+/// State: the plant did not receive `Torque(k)` before its deadline (realtime mode).
+pub const DEADLINE_MISSED: u32 = 1 << 0;
+/// State: the torque applied over the previous interval was the held last torque.
+pub const TORQUE_HELD: u32 = 1 << 1;
+/// State: failsafe active, zero torque was applied over the previous interval.
+pub const FAILSAFE: u32 = 1 << 2;
+/// Torque: feedforward dropped (no fresh, warm estimate), the bounded law ran with ζ̂ = 0.
+pub const DEGRADED: u32 = 1 << 3;
+/// Torque: axis 1 command is at its bound.
+pub const SATURATED_1: u32 = 1 << 4;
+/// Torque: axis 2 command is at its bound.
+pub const SATURATED_2: u32 = 1 << 5;
+/// Torque: axis 3 command is at its bound.
+pub const SATURATED_3: u32 = 1 << 6;
+/// Estimate: the observer has seen enough measurements for its estimate to be used.
+pub const WARM: u32 = 1 << 7;
+/// Torque: the shortest-rotation switch currently flips the sign of q̃.
+pub const ROTATION_FLIPPED: u32 = 1 << 8;
+/// State: the plant applied a torque clipped at the actuator limit Γ̄.
+pub const ACTUATOR_CLIPPED: u32 = 1 << 9;
+
+/// The saturation bit of axis `i` (0-based).
+#[must_use]
+pub const fn saturated(i: usize) -> u32 {
+    SATURATED_1 << i
+}

@@ -1,0 +1,26 @@
+//! The attitude controller: reference generator (18), errors (6), and the control laws
+//! (16) (bounded ADRC) and (17) (comparison, corrected per DESIGN §7).
+//!
+//! * [`reference`]: q_d(t) integrated from ω_d(t) by RK4, with ω̇_d analytic;
+//! * [`law`]: the saturation σ_M (15), [`law::bounded_law`] (16), [`law::comparison_law`] (17);
+//! * [`node`]: [`Controller`], the component that turns `State(k)` and the newest `Estimate`
+//!   into `Torque(k)`, shared by the controller process and the in-process simulation.
+//!
+//! ```
+//! use adrc_common::config::Config;
+//! use adrc_controller::law::{bounded_law, BoundedLawGains};
+//! use nalgebra::Vector3;
+//!
+//! let gains = BoundedLawGains::from_config(&Config::default().controller);
+//! // However large ζ̂ and the errors, |Γ_i| ≤ M_i2.
+//! let out = bounded_law(&gains, &Vector3::repeat(1e9), &Vector3::repeat(1.0), &Vector3::repeat(-1e9));
+//! assert!(out.torque_nm.iter().zip(gains.m2_nm.iter()).all(|(t, m)| t.abs() <= *m));
+//! ```
+#![deny(missing_docs)]
+
+pub mod law;
+pub mod node;
+pub mod reference;
+
+pub use node::Controller;
+pub use reference::Reference;

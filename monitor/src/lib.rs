@@ -1,0 +1,21 @@
+//! The monitor's library: what is recorded and checked on every tick, independent of IPC.
+//!
+//! * [`record`]: one [`record::TickRecord`] per tick, built from `State(k)` and `Torque(k)`,
+//!   and the `ticks.csv` writer (deterministic signals only: in-process and lockstep runs
+//!   produce the same bytes);
+//! * [`ise`]: the ISE indices (19)–(21);
+//! * [`summary`]: the run summary written as `summary.json`, including the per-tick torque
+//!   bound check.
+//!
+//! ```
+//! use adrc_monitor::ise::Ise;
+//! let mut ise = Ise::new(1e-3);
+//! ise.add(0.1, &[0.0, 0.0, 0.0]);
+//! assert!((ise.beta() - 1e-5).abs() < 1e-18);
+//! ```
+#![deny(missing_docs)]
+
+pub mod ise;
+pub mod output;
+pub mod record;
+pub mod summary;

@@ -1,0 +1,203 @@
+//! The per-tick record and `ticks.csv`.
+//!
+//! A row holds the state at tick k, the torque commanded at tick k, the ζ̂ used at tick k and
+//! the disturbance at t_k — nothing timing-dependent, so that the multi-process lockstep run
+//! writes the same bytes as the in-process simulation. Floats are written in Rust's shortest
+//! round-trip form (`{:?}`), so the file loses no precision.
+
+use std::io::{self, Write};
+
+use adrc_common::attitude::{error_angle_rad, quat_from_array, total_disturbance};
+use adrc_common::config::Config;
+use adrc_common::sample::{State, Torque};
+use nalgebra::Vector3;
+
+/// The leading columns of `ticks.csv`, fixed by the project's contract, then the true total
+/// disturbance ζ (12) as trailing columns.
+pub const CSV_HEADER: &str = "tick,t,q0,q1,q2,q3,w1,w2,w3,qd0,qd1,qd2,qd3,wd1,wd2,wd3,\
+qe0,qe1,qe2,qe3,we1,we2,we3,torque1,torque2,torque3,zeta_hat1,zeta_hat2,zeta_hat3,\
+dist1,dist2,dist3,flags,zeta1,zeta2,zeta3";
+
+/// One tick of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickRecord {
+    /// k.
+    pub tick: u64,
+    /// t_k, s.
+    pub t_s: f64,
+    /// q(k), scalar first.
+    pub q: [f64; 4],
+    /// ω(k), rad/s.
+    pub omega_rad_s: [f64; 3],
+    /// q_d(k).
+    pub q_d: [f64; 4],
+    /// ω_d(t_k), rad/s.
+    pub omega_d_rad_s: [f64; 3],
+    /// q̃(k).
+    pub q_err: [f64; 4],
+    /// ω_e(k), rad/s.
+    pub omega_e_rad_s: [f64; 3],
+    /// Γ(k) commanded, N·m.
+    pub torque_nm: [f64; 3],
+    /// ζ̂ used at tick k, N·m.
+    pub zeta_hat_nm: [f64; 3],
+    /// Γ_d(t_k), N·m.
+    pub disturbance_nm: [f64; 3],
+    /// `state.flags | torque.flags`.
+    pub flags: u32,
+    /// True total disturbance ζ(k) of eq. (12), N·m (what ζ̂ estimates).
+    pub zeta_nm: [f64; 3],
+}
+
+impl TickRecord {
+    /// Joins `State(k)` and `Torque(k)` of the same tick.
+    #[must_use]
+    pub fn new(config: &Config, state: &State, torque: &Torque) -> TickRecord {
+        let q_err = quat_from_array(torque.q_err);
+        let omega_e = Vector3::from(torque.omega_e_rad_s);
+        let omega_r = state.omega() - omega_e;
+        let zeta = total_disturbance(
+            &Vector3::from(config.vehicle.inertia_kg_m2),
+            &omega_e,
+            &omega_r,
+            &q_err,
+            &Vector3::from(config.reference.omega_d_dot(state.t_s)),
+            &Vector3::from(state.disturbance_nm),
+        );
+        TickRecord {
+            tick: state.header.tick,
+            t_s: state.t_s,
+            q: state.q,
+            omega_rad_s: state.omega_rad_s,
+            q_d: torque.q_d,
+            omega_d_rad_s: torque.omega_d_rad_s,
+            q_err: torque.q_err,
+            omega_e_rad_s: torque.omega_e_rad_s,
+            torque_nm: torque.torque_nm,
+            zeta_hat_nm: torque.zeta_hat_nm,
+            disturbance_nm: state.disturbance_nm,
+            flags: state.header.flags | torque.header.flags,
+            zeta_nm: zeta.into(),
+        }
+    }
+
+    /// β̃ = 2 acos q̃₀, rad.
+    #[must_use]
+    pub fn error_angle_rad(&self) -> f64 {
+        error_angle_rad(&quat_from_array(self.q_err))
+    }
+
+    /// |q̃_v|.
+    #[must_use]
+    pub fn q_err_vector_norm(&self) -> f64 {
+        Vector3::new(self.q_err[1], self.q_err[2], self.q_err[3]).norm()
+    }
+
+    /// Writes the record as one CSV line (with the newline).
+    pub fn write_csv<W: Write>(&self, w: &mut W) -> io::Result<()> {
+        write!(w, "{},{:?}", self.tick, self.t_s)?;
+        let groups: [&[f64]; 10] = [
+            &self.q,
+            &self.omega_rad_s,
+            &self.q_d,
+            &self.omega_d_rad_s,
+            &self.q_err,
+            &self.omega_e_rad_s,
+            &self.torque_nm,
+            &self.zeta_hat_nm,
+            &self.disturbance_nm,
+            &[],
+        ];
+        for g in groups {
+            for v in g {
+                write!(w, ",{v:?}")?;
+            }
+        }
+        write!(w, ",{}", self.flags)?;
+        for v in &self.zeta_nm {
+            write!(w, ",{v:?}")?;
+        }
+        writeln!(w)
+    }
+}
+
+/// Writes `ticks.csv`: the header once, then one line per record.
+#[derive(Debug)]
+pub struct TicksWriter<W: Write> {
+    out: W,
+}
+
+impl<W: Write> TicksWriter<W> {
+    /// Starts a file with its header.
+    pub fn new(mut out: W) -> io::Result<TicksWriter<W>> {
+        writeln!(out, "{CSV_HEADER}")?;
+        Ok(TicksWriter { out })
+    }
+
+    /// Continues a file that already has its header (a restarted monitor appending).
+    pub fn append(out: W) -> TicksWriter<W> {
+        TicksWriter { out }
+    }
+
+    /// Appends one record.
+    pub fn write(&mut self, record: &TickRecord) -> io::Result<()> {
+        record.write_csv(&mut self.out)
+    }
+
+    /// Flushes buffered lines to the underlying writer.
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.out.flush()
+    }
+
+    /// The underlying writer.
+    pub fn into_inner(self) -> W {
+        self.out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn row_has_one_value_per_header_column_and_round_trips() {
+        let state = State {
+            t_s: 0.1,
+            q: [0.1, 0.2, 0.3, 0.927_361_849_549_570_4],
+            omega_rad_s: [1e-20, -2.5, 3.0],
+            disturbance_nm: [1e-3, 2e-3, 3e-3],
+            ..State::default()
+        };
+        let torque = Torque {
+            q_err: [1.0, 0.0, 0.0, 0.0],
+            torque_nm: [std::f64::consts::PI * 1e-3, 0.0, -0.0],
+            ..Torque::default()
+        };
+        let r = TickRecord::new(&Config::default(), &state, &torque);
+        let mut buf = Vec::new();
+        let mut w = TicksWriter::new(&mut buf).unwrap();
+        w.write(&r).unwrap();
+        let text = String::from_utf8(buf).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(header.len(), row.len());
+        assert_eq!(header.len(), 36);
+        let col = |name: &str| row[header.iter().position(|h| *h == name).unwrap()];
+        assert_eq!(col("w1").parse::<f64>().unwrap(), 1e-20);
+        assert_eq!(
+            col("torque1").parse::<f64>().unwrap(),
+            std::f64::consts::PI * 1e-3
+        );
+        assert_eq!(col("q3").parse::<f64>().unwrap(), 0.927_361_849_549_570_4);
+        assert_eq!(col("flags"), "0");
+    }
+
+    #[test]
+    fn header_starts_with_the_contract_columns() {
+        assert!(CSV_HEADER.starts_with(
+            "tick,t,q0,q1,q2,q3,w1,w2,w3,qd0,qd1,qd2,qd3,wd1,wd2,wd3,qe0,qe1,qe2,qe3,we1,we2,we3,\
+             torque1,torque2,torque3,zeta_hat1,zeta_hat2,zeta_hat3,dist1,dist2,dist3,flags"
+        ));
+    }
+}
