@@ -16,6 +16,7 @@
 #![deny(missing_docs)]
 
 pub mod ise;
+pub mod latency;
 pub mod output;
 pub mod record;
 pub mod summary;
