@@ -17,12 +17,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("cannot read config file {path}: {source}")]
+    #[error("cannot read config file {path}: {reason}")]
     Read {
         /// The file.
         path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (in the message, not chained, so it is printed once).
+        reason: std::io::Error,
     },
     /// The file is not valid TOML for this schema (syntax, wrong type, unknown key).
     #[error("invalid config file {path}: {message}")]
@@ -297,6 +297,125 @@ impl Default for ObserverConfig {
     }
 }
 
+/// How the process set is driven (DESIGN §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// The plant is the clock: absolute-time ticks, deadlines, hold and failsafe.
+    #[default]
+    Realtime,
+    /// Deterministic: every process waits for its inputs, no sleeping; bit-identical to `sim`.
+    Lockstep,
+}
+
+/// How a process waits for its next input (DESIGN §4). Every wait is bounded by a timeout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum WaitStrategy {
+    /// Sleep on an iceoryx2 event with a timeout; the publisher notifies after each send.
+    Block,
+    /// Busy-poll. Only sensible with a core of its own.
+    Spin,
+    /// Poll, then `sched_yield`: cheap hand-off between processes sharing a core.
+    #[default]
+    Yield,
+    /// Spin for `spin_budget_us`, then block.
+    Hybrid,
+}
+
+impl WaitStrategy {
+    /// True when the strategy sleeps on an event, so its publisher must notify.
+    #[must_use]
+    pub const fn needs_notification(self) -> bool {
+        matches!(self, WaitStrategy::Block | WaitStrategy::Hybrid)
+    }
+}
+
+/// Scheduling of one process.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProcessConfig {
+    /// How it waits for input.
+    pub wait: WaitStrategy,
+    /// Spin budget before blocking, with `wait = "hybrid"`, µs.
+    pub spin_budget_us: u64,
+    /// CPU to pin the process to (`core_affinity` index); none when absent.
+    pub core: Option<usize>,
+    /// SCHED_FIFO priority 1–99; none when absent (needs CAP_SYS_NICE, warns if refused).
+    pub fifo_priority: Option<i32>,
+    /// `mlockall` the process (warns if refused).
+    pub lock_memory: bool,
+}
+
+impl ProcessConfig {
+    fn with(wait: WaitStrategy, core: Option<usize>) -> ProcessConfig {
+        ProcessConfig {
+            wait,
+            spin_budget_us: 20,
+            core,
+            fifo_priority: None,
+            lock_memory: false,
+        }
+    }
+}
+
+impl Default for ProcessConfig {
+    fn default() -> Self {
+        ProcessConfig::with(WaitStrategy::Yield, None)
+    }
+}
+
+/// The multi-process runtime: mode, deadlines, waiting and pinning per process.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RuntimeConfig {
+    /// `realtime` or `lockstep`.
+    pub mode: Mode,
+    /// Realtime: the plant waits for `Torque(k)` until t_k + deadline_fraction·h.
+    pub deadline_fraction: f64,
+    /// Realtime: missed ticks during which the last torque is held before failsafe (zero torque).
+    pub hold_ticks: u64,
+    /// Realtime: the plant sleeps until this long before a tick and spins the rest, µs.
+    pub spin_margin_us: u64,
+    /// How long the plant waits at start for the other processes to connect, s.
+    pub startup_timeout_s: f64,
+    /// Depth of the monitor's queues, samples: in realtime the monitor may fall this far behind
+    /// before it loses ticks (it counts them); in lockstep the plant never runs further ahead
+    /// of the monitor than this, so nothing is lost.
+    pub monitor_buffer_ticks: u64,
+    /// How often the monitor drains its queues, ms.
+    pub monitor_poll_ms: u64,
+    /// Period of the monitor's live status line, s.
+    pub status_interval_s: f64,
+    /// The plant.
+    pub plant: ProcessConfig,
+    /// The controller.
+    pub controller: ProcessConfig,
+    /// The observer.
+    pub observer: ProcessConfig,
+    /// The monitor (its `wait` is ignored: it drains on a timer and never slows the loop).
+    pub monitor: ProcessConfig,
+}
+
+impl Default for RuntimeConfig {
+    fn default() -> Self {
+        RuntimeConfig {
+            mode: Mode::Realtime,
+            deadline_fraction: 0.5,
+            hold_ticks: 20,
+            spin_margin_us: 100,
+            startup_timeout_s: 10.0,
+            monitor_buffer_ticks: 4096,
+            monitor_poll_ms: 2,
+            status_interval_s: 1.0,
+            plant: ProcessConfig::with(WaitStrategy::Yield, Some(0)),
+            controller: ProcessConfig::with(WaitStrategy::Yield, Some(0)),
+            observer: ProcessConfig::with(WaitStrategy::Yield, Some(1)),
+            monitor: ProcessConfig::with(WaitStrategy::Block, Some(1)),
+        }
+    }
+}
+
 /// A whole run's configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -313,6 +432,8 @@ pub struct Config {
     pub controller: ControllerConfig,
     /// The ESO.
     pub observer: ObserverConfig,
+    /// The multi-process runtime (ignored by `sim`).
+    pub runtime: RuntimeConfig,
 }
 
 fn invalid(field: impl Into<String>, constraint: impl Into<String>) -> ConfigError {
@@ -367,9 +488,9 @@ fn check_unit_able(field: &str, q: &[f64; 4]) -> Result<(), ConfigError> {
 impl Config {
     /// Reads, parses and validates a TOML file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = std::fs::read_to_string(path).map_err(|reason| ConfigError::Read {
             path: path.to_path_buf(),
-            source,
+            reason,
         })?;
         Config::from_toml_str(&text).map_err(|e| match e {
             ConfigError::Parse { message, .. } => ConfigError::Parse {
@@ -483,6 +604,54 @@ impl Config {
                      (got {wh}): forward Euler puts the observer poles at 1 - ω_o·h, outside the unit circle"
                 ),
             ));
+        }
+
+        let rt = &self.runtime;
+        check_finite("runtime.deadline_fraction", &[rt.deadline_fraction])?;
+        if !(rt.deadline_fraction > 0.0 && rt.deadline_fraction < 1.0) {
+            return Err(invalid(
+                "runtime.deadline_fraction",
+                format!("must be in (0, 1) (got {})", rt.deadline_fraction),
+            ));
+        }
+        check_positive("runtime.startup_timeout_s", &[rt.startup_timeout_s])?;
+        check_positive("runtime.status_interval_s", &[rt.status_interval_s])?;
+        if rt.monitor_buffer_ticks < 16 {
+            return Err(invalid(
+                "runtime.monitor_buffer_ticks",
+                format!("must be at least 16 (got {})", rt.monitor_buffer_ticks),
+            ));
+        }
+        if rt.monitor_poll_ms == 0 {
+            return Err(invalid("runtime.monitor_poll_ms", "must be > 0 (got 0)"));
+        }
+        let margin_s = rt.spin_margin_us as f64 * 1e-6;
+        if margin_s >= s.period_s {
+            return Err(invalid(
+                "runtime.spin_margin_us",
+                format!(
+                    "must be shorter than scenario.period_s (got {} µs >= {} µs)",
+                    rt.spin_margin_us,
+                    s.period_s * 1e6
+                ),
+            ));
+        }
+        // A core beyond this machine's is not an error here: the same config must run on a
+        // 2-core CI box and a 16-core workstation, so the process warns and runs unpinned.
+        for (name, p) in [
+            ("plant", &rt.plant),
+            ("controller", &rt.controller),
+            ("observer", &rt.observer),
+            ("monitor", &rt.monitor),
+        ] {
+            if let Some(prio) = p.fifo_priority {
+                if !(1..=99).contains(&prio) {
+                    return Err(invalid(
+                        format!("runtime.{name}.fifo_priority"),
+                        format!("must be in 1..=99 (got {prio})"),
+                    ));
+                }
+            }
         }
         Ok(())
     }
@@ -674,6 +843,27 @@ mod tests {
         let h = 1e-6;
         let num = (r.omega_d(t + h)[1] - r.omega_d(t - h)[1]) / (2.0 * h);
         assert!((num - r.omega_d_dot(t)[1]).abs() < 1e-9);
+    }
+
+    #[test]
+    fn runtime_values_are_checked() {
+        let e = err_of("[runtime]\ndeadline_fraction = 1.5\n");
+        assert!(
+            e.contains("`runtime.deadline_fraction` must be in (0, 1)"),
+            "{e}"
+        );
+        let e = err_of("[runtime.plant]\nfifo_priority = 0\n");
+        assert!(
+            e.contains("`runtime.plant.fifo_priority` must be in 1..=99"),
+            "{e}"
+        );
+        let e = err_of("[runtime.controller]\nwait = \"sleepy\"\n");
+        assert!(e.contains("unknown variant `sleepy`"), "{e}");
+        let e = err_of("[runtime]\nspin_margin_us = 1000\n");
+        assert!(
+            e.contains("`runtime.spin_margin_us` must be shorter"),
+            "{e}"
+        );
     }
 
     #[test]

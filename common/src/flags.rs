@@ -24,6 +24,9 @@ pub const ROTATION_FLIPPED: u32 = 1 << 8;
 /// State: the plant applied a torque clipped at the actuator limit Γ̄.
 pub const ACTUATOR_CLIPPED: u32 = 1 << 9;
 
+/// State: the last tick of the run; nothing follows in this epoch.
+pub const END_OF_RUN: u32 = 1 << 10;
+
 /// The saturation bit of axis `i` (0-based).
 #[must_use]
 pub const fn saturated(i: usize) -> u32 {

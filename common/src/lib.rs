@@ -19,4 +19,5 @@
 pub mod attitude;
 pub mod config;
 pub mod flags;
+pub mod gate;
 pub mod sample;

@@ -31,8 +31,9 @@ pub struct Header {
     pub publish_ns: u64,
     /// Bits of [`crate::flags`].
     pub flags: u32,
-    /// Keeps the layout free of implicit padding.
-    pub reserved: u32,
+    /// Input samples the publishing process has rejected so far (NaN/Inf, stale, out of order,
+    /// wrong epoch), cumulative: how the monitor learns every process's rejections.
+    pub rejected_samples: u32,
 }
 
 /// The plant's output at tick k: measured attitude and rate, plus truth for monitoring.

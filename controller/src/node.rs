@@ -188,6 +188,67 @@ impl Controller {
     }
 }
 
+/// The last few estimates received, so that the controller can use the newest one with
+/// tick ≤ k even when estimates for k+1 already arrived (they are computed in parallel).
+#[derive(Debug, Clone)]
+pub struct RecentEstimates {
+    kept: Vec<Estimate>,
+    capacity: usize,
+    rejected: u64,
+}
+
+impl RecentEstimates {
+    /// Keeps up to `capacity` estimates.
+    #[must_use]
+    pub fn new(capacity: usize) -> RecentEstimates {
+        RecentEstimates {
+            kept: Vec::with_capacity(capacity + 1),
+            capacity: capacity.max(1),
+            rejected: 0,
+        }
+    }
+
+    /// Adds an estimate; NaN/Inf and anything not newer than what is kept of its epoch are
+    /// rejected and counted.
+    pub fn keep(&mut self, e: Estimate) {
+        let not_newer = self
+            .kept
+            .iter()
+            .any(|r| r.header.epoch == e.header.epoch && r.header.tick >= e.header.tick);
+        if !e.is_finite() || not_newer {
+            self.rejected += 1;
+            return;
+        }
+        self.kept.push(e);
+        if self.kept.len() > self.capacity {
+            self.kept.remove(0);
+        }
+    }
+
+    /// True when `Estimate(tick)` of `epoch` has arrived.
+    #[must_use]
+    pub fn has(&self, epoch: u64, tick: u64) -> bool {
+        self.kept
+            .iter()
+            .any(|e| e.header.epoch == epoch && e.header.tick == tick)
+    }
+
+    /// The newest estimate of `epoch` meant for a tick ≤ `tick`.
+    #[must_use]
+    pub fn newest_for(&self, epoch: u64, tick: u64) -> Option<&Estimate> {
+        self.kept
+            .iter()
+            .filter(|e| e.header.epoch == epoch && e.header.tick <= tick)
+            .max_by_key(|e| e.header.tick)
+    }
+
+    /// Estimates rejected so far.
+    #[must_use]
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -249,6 +310,29 @@ mod tests {
         let mut nan = estimate(10, 1, true);
         nan.zeta_hat_nm[2] = f64::NAN;
         assert_eq!(c.judge_estimate(10, 1, Some(&nan)), EstimateUse::NonFinite);
+    }
+
+    #[test]
+    fn recent_estimates_pick_the_newest_not_from_the_future() {
+        let mut r = RecentEstimates::new(3);
+        r.keep(estimate(4, 1, true));
+        r.keep(estimate(5, 1, true));
+        r.keep(estimate(6, 1, true));
+        assert_eq!(r.newest_for(1, 5).unwrap().header.tick, 5);
+        assert!(r.has(1, 6) && !r.has(1, 7) && !r.has(2, 6));
+        // Duplicates, reordering and NaN are refused.
+        r.keep(estimate(6, 1, true));
+        r.keep(estimate(3, 1, true));
+        let mut nan = estimate(7, 1, true);
+        nan.eta2[0] = f64::NAN;
+        r.keep(nan);
+        assert_eq!(r.rejected(), 3);
+        // Capacity: the oldest goes.
+        r.keep(estimate(7, 1, true));
+        assert!(r.newest_for(1, 4).is_none());
+        // Another epoch is kept apart.
+        r.keep(estimate(0, 2, true));
+        assert_eq!(r.newest_for(2, 10).unwrap().header.epoch, 2);
     }
 
     #[test]

@@ -1,0 +1,153 @@
+//! One sample stream: [`Outbox`] publishes, [`Inbox`] receives with a wait strategy.
+//!
+//! Every wait is bounded by a deadline, and after every wake-up the subscriber is polled again:
+//! a lost wake-up costs at most one wait slice, never a hang (DESIGN §4).
+
+use std::fmt::Debug;
+use std::time::Duration;
+
+use adrc_common::config::WaitStrategy;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+use iceoryx2::service::port_factory::PortFactory as _;
+
+use crate::clock::monotonic_ns;
+use crate::sched::yield_now;
+use crate::service::{iox, IpcError};
+
+/// The longest a blocking wait sleeps before re-checking, ns: bounds a lost wake-up and lets the
+/// caller notice a termination request.
+const MAX_BLOCK_NS: u64 = 50_000_000;
+
+/// The publishing end of a stream.
+#[derive(Debug)]
+pub struct Outbox<T: Debug + Copy + ZeroCopySend + 'static> {
+    service: PortFactory<ipc::Service, T, ()>,
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Option<Notifier<ipc::Service>>,
+}
+
+impl<T: Debug + Copy + ZeroCopySend + 'static> Outbox<T> {
+    pub(crate) fn new(
+        service: PortFactory<ipc::Service, T, ()>,
+        publisher: Publisher<ipc::Service, T, ()>,
+        notifier: Option<Notifier<ipc::Service>>,
+    ) -> Self {
+        Outbox {
+            service,
+            publisher,
+            notifier,
+        }
+    }
+
+    /// Publishes a copy of `sample` (then notifies blocked subscribers); returns how many
+    /// subscribers it reached.
+    pub fn send(&self, sample: &T) -> Result<usize, IpcError> {
+        let n = self
+            .publisher
+            .send_copy(*sample)
+            .map_err(|e| iox("sending a sample", e))?;
+        if let Some(notifier) = &self.notifier {
+            notifier.notify().map_err(|e| iox("notifying", e))?;
+        }
+        Ok(n)
+    }
+
+    /// Subscribers currently connected to the stream.
+    #[must_use]
+    pub fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+}
+
+/// The subscribing end of a stream.
+#[derive(Debug)]
+pub struct Inbox<T: Debug + Copy + ZeroCopySend + 'static> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Option<Listener<ipc::Service>>,
+}
+
+impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
+    pub(crate) fn new(
+        subscriber: Subscriber<ipc::Service, T, ()>,
+        listener: Option<Listener<ipc::Service>>,
+    ) -> Self {
+        Inbox {
+            subscriber,
+            listener,
+        }
+    }
+
+    /// The oldest queued sample, if any; never blocks.
+    pub fn try_recv(&self) -> Result<Option<T>, IpcError> {
+        match self.subscriber.receive() {
+            Ok(Some(sample)) => Ok(Some(*sample.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(iox("receiving a sample", e)),
+        }
+    }
+
+    /// Passes every queued sample to `f`, oldest first; returns how many there were.
+    pub fn drain(&self, mut f: impl FnMut(T)) -> Result<usize, IpcError> {
+        let mut n = 0;
+        while let Some(s) = self.try_recv()? {
+            f(s);
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// Receives until `accept` returns `Some` or the CLOCK_MONOTONIC time `deadline_ns` passes,
+    /// waiting between polls with `strategy`. Samples `accept` declines are consumed.
+    pub fn recv_until<R>(
+        &self,
+        strategy: WaitStrategy,
+        spin_budget_ns: u64,
+        deadline_ns: u64,
+        mut accept: impl FnMut(T) -> Option<R>,
+    ) -> Result<Option<R>, IpcError> {
+        let started = monotonic_ns();
+        loop {
+            while let Some(sample) = self.try_recv()? {
+                if let Some(r) = accept(sample) {
+                    return Ok(Some(r));
+                }
+            }
+            let now = monotonic_ns();
+            if now >= deadline_ns {
+                return Ok(None);
+            }
+            let strategy = match strategy {
+                WaitStrategy::Hybrid if now - started < spin_budget_ns => WaitStrategy::Spin,
+                WaitStrategy::Hybrid => WaitStrategy::Block,
+                s => s,
+            };
+            match strategy {
+                WaitStrategy::Spin => std::hint::spin_loop(),
+                WaitStrategy::Yield => yield_now(),
+                WaitStrategy::Block | WaitStrategy::Hybrid => {
+                    self.block((deadline_ns - now).min(MAX_BLOCK_NS))?
+                }
+            }
+        }
+    }
+
+    fn block(&self, timeout_ns: u64) -> Result<(), IpcError> {
+        match &self.listener {
+            Some(l) => match l.timed_wait(|_| {}, Duration::from_nanos(timeout_ns)) {
+                // A signal interrupts the wait; the caller checks for termination.
+                Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+                Err(e) => Err(iox("waiting on an event", e)),
+            },
+            // No listener (the publisher does not notify): sleep a slice instead of spinning.
+            None => {
+                std::thread::sleep(Duration::from_nanos(timeout_ns.min(100_000)));
+                Ok(())
+            }
+        }
+    }
+}

@@ -1,0 +1,70 @@
+//! Process scheduling: CPU pinning, SCHED_FIFO, memory locking. The OS may refuse each of them
+//! (no CAP_SYS_NICE in a container, fewer cores than configured); that is a warning, not a crash.
+
+use adrc_common::config::ProcessConfig;
+
+/// Applies `config` to the calling process (its main thread); returns one warning per refusal.
+#[must_use]
+pub fn apply(config: &ProcessConfig) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if let Some(core) = config.core {
+        let cores = core_affinity::get_core_ids().unwrap_or_default();
+        match cores.iter().find(|c| c.id == core) {
+            Some(id) => {
+                if !core_affinity::set_for_current(*id) {
+                    warnings.push(format!("could not pin to CPU {core}; running unpinned"));
+                }
+            }
+            None => warnings.push(format!(
+                "CPU {core} does not exist here (CPUs: {:?}); running unpinned",
+                cores.iter().map(|c| c.id).collect::<Vec<_>>()
+            )),
+        }
+    }
+    if let Some(priority) = config.fifo_priority {
+        let param = libc::sched_param {
+            sched_priority: priority,
+        };
+        // SAFETY: plain syscall on the calling process with a valid sched_param.
+        let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+        if rc != 0 {
+            warnings.push(format!(
+                "SCHED_FIFO priority {priority} refused ({}); running SCHED_OTHER",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    if config.lock_memory {
+        // SAFETY: plain syscall; flags are valid constants.
+        let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+        if rc != 0 {
+            warnings.push(format!(
+                "mlockall refused ({}); pages may fault in the loop",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    warnings
+}
+
+/// Gives up the CPU to another runnable thread (the `yield` wait strategy).
+pub fn yield_now() {
+    // SAFETY: sched_yield has no preconditions.
+    unsafe { libc::sched_yield() };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_core_that_does_not_exist_is_a_warning() {
+        let cfg = ProcessConfig {
+            core: Some(100_000),
+            ..ProcessConfig::default()
+        };
+        let w = apply(&cfg);
+        assert_eq!(w.len(), 1);
+        assert!(w[0].contains("CPU 100000 does not exist"), "{w:?}");
+    }
+}

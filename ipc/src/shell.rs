@@ -1,0 +1,69 @@
+//! The edge every process binary shares: common options, config loading, exit codes.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use adrc_common::config::{Config, Mode};
+use clap::ValueEnum;
+
+/// `--mode` on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    /// The plant paces ticks in real time.
+    Realtime,
+    /// Deterministic, as fast as the IPC allows.
+    Lockstep,
+}
+
+/// Options every process takes.
+#[derive(Debug, Clone, clap::Args)]
+pub struct CommonArgs {
+    /// TOML configuration; all processes of a run must read the same file
+    /// (default: the built-in paper scenario, as in config/paper.toml).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Run identity: processes see only samples of their own prefix
+    /// (1-40 characters of [A-Za-z0-9_-]).
+    #[arg(long, default_value = "adrc")]
+    pub prefix: String,
+    /// Overrides `runtime.mode` of the config.
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+}
+
+impl CommonArgs {
+    /// Loads and validates the configuration, with `--mode` applied.
+    pub fn load_config(&self) -> anyhow::Result<Config> {
+        let mut config = match &self.config {
+            Some(path) => Config::load(path)?,
+            None => Config::default(),
+        };
+        if let Some(m) = self.mode {
+            config.runtime.mode = match m {
+                ModeArg::Realtime => Mode::Realtime,
+                ModeArg::Lockstep => Mode::Lockstep,
+            };
+        }
+        crate::service::validate_prefix(&self.prefix)?;
+        Ok(config)
+    }
+}
+
+/// Runs a binary's body and maps its outcome to an exit code: 0 on success, 2 with the error
+/// chain on stderr otherwise.
+pub fn exit_code(role: &str, result: anyhow::Result<()>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{role}: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Prints scheduling warnings (pinning, SCHED_FIFO, mlockall refused) for `role`.
+pub fn warn_all(role: &str, warnings: &[String]) {
+    for w in warnings {
+        eprintln!("{role}: warning: {w}");
+    }
+}

@@ -1,0 +1,72 @@
+//! `observer`: the ESO (13) as a process: `Torque(k)` → `Estimate(k+1)`, off the critical path.
+
+use std::process::ExitCode;
+
+use adrc_common::gate::{TickGate, Verdict};
+use adrc_common::sample::{Estimate, Torque};
+use adrc_ipc::clock::monotonic_ns;
+use adrc_ipc::service::Stream;
+use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
+use adrc_ipc::{sched, LoopNode, Role};
+use adrc_observer::Observer;
+use anyhow::Result;
+use clap::Parser;
+
+/// Waits are cut into slices this long so that SIGINT/SIGTERM is noticed while idle.
+const SLICE_NS: u64 = 50_000_000;
+/// Torques queued: the ESO integrates every tick, so it reads them all, in order.
+const TORQUE_QUEUE: usize = 16;
+
+fn main() -> ExitCode {
+    exit_code("observer", run(&Args::parse()))
+}
+
+fn run(args: &Args) -> Result<()> {
+    let config = args.common.load_config()?;
+    let rt = &config.runtime;
+    warn_all("observer", &sched::apply(&rt.observer));
+    let node = LoopNode::new(&args.common.prefix, Role::Observer, &config)?;
+    let torques = node.inbox::<Torque>(
+        Stream::Torque,
+        TORQUE_QUEUE,
+        rt.observer.wait.needs_notification(),
+    )?;
+    let estimates =
+        node.outbox::<Estimate>(Stream::Estimate, rt.controller.wait.needs_notification())?;
+    let mut observer = Observer::new(&config)?;
+    let (wait, budget_ns) = (rt.observer.wait, rt.observer.spin_budget_us * 1000);
+    let mut gate = TickGate::new();
+
+    while !node.termination_requested() {
+        let Some(torque) = torques.recv_until(wait, budget_ns, monotonic_ns() + SLICE_NS, Some)?
+        else {
+            continue;
+        };
+        let received_ns = monotonic_ns();
+        // A new epoch needs nothing special here: `on_torque` re-initialises the ESO on any
+        // epoch change or gap.
+        if let Verdict::Reject(_) =
+            gate.admit(torque.header.epoch, torque.header.tick, torque.is_finite())
+        {
+            continue;
+        }
+        let mut estimate = observer.on_torque(&torque);
+        estimate.header.rejected_samples = gate.rejected().total() as u32;
+        estimate.header.publish_ns = monotonic_ns();
+        estimate.compute_ns = estimate.header.publish_ns - received_ns;
+        estimates.send(&estimate)?;
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Command line.
+
+/// The observer process: the extended state observer (13) estimating the total disturbance ζ
+/// from each Torque (which carries ω_e and Γ), publishing the estimate for the next tick.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+}
