@@ -11,11 +11,13 @@ use adrc_ipc::clock::monotonic_ns;
 use adrc_ipc::service::Stream;
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
-use anyhow::Result;
+use anyhow::{bail, Result};
 use clap::{Parser, ValueEnum};
 
 /// Waits are cut into slices this long so that SIGINT/SIGTERM is noticed while idle.
 const SLICE_NS: u64 = 50_000_000;
+/// Peers that subscribe to Torque: the plant, the observer and the monitor.
+const TORQUE_SUBSCRIBERS: usize = 3;
 /// Recent estimates kept to pick the newest one with tick ≤ k.
 const ESTIMATES_KEPT: usize = 8;
 
@@ -58,6 +60,26 @@ fn run(args: &Args) -> Result<()> {
             continue;
         }
         let (epoch, k) = (state.header.epoch, state.header.tick);
+        if lockstep && law == Law::Adrc && k == 0 {
+            // Torque samples are not kept for late joiners: an observer that subscribes after
+            // Torque(0) would never produce Estimate(1) and lockstep would stall. Start the
+            // epoch only once plant, observer and monitor all listen.
+            let deadline = monotonic_ns() + (rt.startup_timeout_s * 1e9) as u64;
+            while torques.subscribers() < TORQUE_SUBSCRIBERS {
+                if node.termination_requested() {
+                    return Ok(());
+                }
+                if monotonic_ns() > deadline {
+                    bail!(
+                        "lockstep needs the observer: only {} of {TORQUE_SUBSCRIBERS} Torque \
+                         subscribers (plant, observer, monitor) connected within {} s",
+                        torques.subscribers(),
+                        rt.startup_timeout_s
+                    );
+                }
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+        }
         estimates.drain(|e| recent.keep(e))?;
         if lockstep && law == Law::Adrc && k > 0 {
             // Lockstep: Estimate(k) is part of tick k; wait for it (the observer computes it
@@ -73,6 +95,8 @@ fn run(args: &Args) -> Result<()> {
                 }
             }
         }
+        // The controller's own time starts once its inputs are complete (not while it waited).
+        let compute_start_ns = monotonic_ns();
         let estimate = recent.newest_for(epoch, k);
         let mut torque = controller.on_state(&state, estimate);
         torque.state_publish_ns = state.header.publish_ns;
@@ -80,7 +104,7 @@ fn run(args: &Args) -> Result<()> {
         let rejected = state_gate.rejected().total() + recent.rejected();
         torque.header.rejected_samples = rejected as u32;
         torque.header.publish_ns = monotonic_ns();
-        torque.compute_ns = torque.header.publish_ns - received_ns;
+        torque.compute_ns = torque.header.publish_ns - compute_start_ns;
         torques.send(&torque)?;
     }
     Ok(())

@@ -592,6 +592,17 @@ fn polyline(
     let seg = |a: (f64, f64), b: (f64, f64)| -> Result<(), String> {
         let a = (a.0.round() as i32, a.1.round() as i32);
         let b = (b.0.round() as i32, b.1.round() as i32);
+        if a == b {
+            // plotters 0.3.7 never returns from stroking a zero-length wide segment (an isolated
+            // sample between gaps): draw a dot instead.
+            return root
+                .draw(&Circle::new(
+                    a,
+                    (style.stroke_width / 2).max(1),
+                    style.filled(),
+                ))
+                .map_err(|e| e.to_string());
+        }
         root.draw(&PathElement::new(vec![a, b], style))
             .map_err(|e| e.to_string())
     };
@@ -626,26 +637,38 @@ fn polyline(
     for w in pts.windows(2) {
         let (a, b) = (w[0], w[1]);
         let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
+        // A segment to a point clamped far off the panel (a value outside the axis range) would
+        // be cut into millions of dashes, nearly all invisible: draw it in one stroke.
+        if !len.is_finite() || len > MAX_DASHED_SEGMENT_PX {
+            seg(a, b)?;
+            continue;
+        }
         let at = |d: f64| (a.0 + (b.0 - a.0) * d / len, a.1 + (b.1 - a.1) * d / len);
         let mut d = 0.0;
         while d < len {
-            if phase < on {
-                let end = (d + on - phase).min(len);
-                seg(at(d), at(end))?;
-                phase += end - d;
-                d = end;
+            let (drawing, remaining) = if phase < on {
+                (true, on - phase)
             } else {
-                let end = (d + on + off - phase).min(len);
-                phase += end - d;
-                d = end;
+                (false, on + off - phase)
+            };
+            // At least a micro-pixel per step: with `remaining` below the ulp of `d` the
+            // position would never advance (this loop once spun forever on such a rounding).
+            let end = (d + remaining.max(1e-6)).min(len);
+            if drawing {
+                seg(at(d), at(end))?;
             }
-            if phase >= on + off {
+            phase += end - d;
+            d = end;
+            if phase >= on + off - 1e-9 {
                 phase = 0.0;
             }
         }
     }
     Ok(())
 }
+
+/// Longest segment, in pixels, that is drawn dashed (a few panel widths).
+const MAX_DASHED_SEGMENT_PX: f64 = 10_000.0;
 
 /// Superscript digits and minus sign for exponents.
 fn superscript(n: i64) -> String {

@@ -144,6 +144,34 @@ fn renders_degenerate_runs_without_panicking() {
     assert!(err.to_string().contains("we[2]"), "{err}");
 }
 
+#[test]
+fn renders_dashed_curves_with_isolated_samples_between_gaps() {
+    // A realtime run whose controller missed scattered ticks: the controller columns (ζ̂ is
+    // drawn dashed) are NaN on those rows, leaving runs of one or two finite samples. This
+    // once hung the dash loop forever; a watchdog thread turns a hang into a failure.
+    let tmp = TempDir::new("gaps");
+    let dir = tmp.path().join("runs/long");
+    write_run(&dir, "adrc", 10.0, 0.001);
+    let mut gappy = load_run(&dir).expect("load long run");
+    let n = gappy.t.len();
+    for k in (97..n).step_by(181).chain((500..n).step_by(1013)) {
+        for i in 0..3 {
+            gappy.zeta_hat[i][k] = f64::NAN;
+            gappy.zeta[i][k] = f64::NAN;
+            gappy.torque[i][k] = f64::NAN;
+        }
+    }
+    let out = tmp.path().join("gappy");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(render_run(&gappy, &out).map(|files| files.len()));
+    });
+    let rendered = rx
+        .recv_timeout(std::time::Duration::from_secs(60))
+        .expect("render_run did not finish within 60 s");
+    assert_eq!(rendered.expect("render with gaps"), RUN_FILES.len());
+}
+
 fn for_each_series(run: &mut Run, mut f: impl FnMut(&mut Vec<f64>)) {
     f(&mut run.t);
     for s in run.q.iter_mut().chain(&mut run.qd).chain(&mut run.qe) {

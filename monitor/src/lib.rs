@@ -17,6 +17,7 @@
 
 pub mod ise;
 pub mod latency;
+pub mod live;
 pub mod output;
 pub mod record;
 pub mod summary;

@@ -54,6 +54,82 @@ pub struct Summary {
     /// Loop latency percentiles, multi-process runs only.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub latency_ns: Option<LatencyNs>,
+    // The fields below are written by the monitor process only (multi-process runs); the
+    // in-process simulation leaves them out.
+    /// `realtime` or `lockstep`.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub mode: Option<String>,
+    /// Rows written without a torque: the controller's `Torque(k)` never reached the monitor
+    /// (their controller columns are NaN; not counted as bound violations nor in the ISE).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub ticks_without_torque: Option<u64>,
+    /// Ticks of the plant's run the monitor never saw (gaps in `State`, e.g. its queue
+    /// overflowed in realtime): they have no row.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub lost_ticks: Option<u64>,
+    /// Ticks on which the plant *applied* some |Γ_i| > Γ̄_i (it must never happen).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub applied_torque_violations: Option<u64>,
+    /// Times the plant restarted (a new epoch) during the recording.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub plant_restarts: Option<u64>,
+    /// Torques that had no row to join (their State was lost, or their row had already been
+    /// written without torque); their bound is still checked.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub unmatched_torques: Option<u64>,
+    /// States received per second of wall time between the first and the last one.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub tick_rate_hz: Option<f64>,
+    /// Where the rejected samples were rejected (they sum to `rejected_samples`).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub rejected_by: Option<RejectedBy>,
+    /// Percentiles of the other timing histograms.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub timing_ns: Option<TimingNs>,
+}
+
+/// Rejected samples by the process that rejected them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RejectedBy {
+    /// Inputs the plant rejected (from its `State` headers).
+    pub plant: u64,
+    /// Inputs the controller rejected (from its `Torque` headers).
+    pub controller: u64,
+    /// Inputs the observer rejected (from its `Estimate` headers).
+    pub observer: u64,
+    /// Samples the monitor itself rejected.
+    pub monitor: u64,
+}
+
+impl RejectedBy {
+    /// All rejections.
+    #[must_use]
+    pub fn total(&self) -> u64 {
+        self.plant + self.controller + self.observer + self.monitor
+    }
+}
+
+/// Percentiles of the per-hop timing histograms, ns (`None` when nothing was recorded).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimingNs {
+    /// State published → received by the controller.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub state_hop: Option<LatencyNs>,
+    /// Torque published → received by the plant.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub torque_hop: Option<LatencyNs>,
+    /// The controller's compute time.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub controller_compute: Option<LatencyNs>,
+    /// The observer's compute time.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub observer_compute: Option<LatencyNs>,
+    /// Age of the estimate the controller used, at the time it received the State.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub estimate_age: Option<LatencyNs>,
+    /// How late the plant woke for its ticks.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub tick_lateness: Option<LatencyNs>,
 }
 
 /// Accumulates a [`Summary`] tick by tick.
@@ -72,6 +148,8 @@ pub struct SummaryBuilder {
     deadline_misses: u64,
     failsafe_ticks: u64,
     degraded_ticks: u64,
+    ticks_without_torque: u64,
+    applied_torque_violations: u64,
     /// Samples rejected anywhere in the loop; the shells add theirs.
     pub rejected_samples: u64,
 }
@@ -104,6 +182,8 @@ impl SummaryBuilder {
             deadline_misses: 0,
             failsafe_ticks: 0,
             degraded_ticks: 0,
+            ticks_without_torque: 0,
+            applied_torque_violations: 0,
             rejected_samples: 0,
         }
     }
@@ -116,15 +196,65 @@ impl SummaryBuilder {
         if r.tick == self.half_second_tick {
             self.qv_at_half_second = Some(self.last_qv_norm);
         }
-        for i in 0..3 {
-            self.max_abs_torque_nm[i] = self.max_abs_torque_nm[i].max(r.torque_nm[i].abs());
-        }
-        let violated = violates_torque_bound(&r.torque_nm, &self.torque_limit_nm);
-        self.torque_bound_violations += u64::from(violated);
-        self.deadline_misses += u64::from(r.flags & flags::DEADLINE_MISSED != 0);
-        self.failsafe_ticks += u64::from(r.flags & flags::FAILSAFE != 0);
-        self.degraded_ticks += u64::from(r.flags & flags::DEGRADED != 0);
+        let violated = self.check_commanded_torque(&r.torque_nm);
+        self.count_flags(r.flags);
         violated
+    }
+
+    /// Adds a tick whose `Torque(k)` never came: counts it (and its State's flags) but leaves the
+    /// ISE, |q̃_v| and the torque-bound check alone, since its controller columns are unknown.
+    pub fn add_without_torque(&mut self, r: &TickRecord) {
+        self.ticks += 1;
+        self.ticks_without_torque += 1;
+        self.count_flags(r.flags);
+    }
+
+    /// Checks a commanded torque against Γ̄ (and updates max |Γ_i|) without adding a tick: for
+    /// a torque that has no row; [`SummaryBuilder::add`] does this for every row.
+    pub fn check_commanded_torque(&mut self, torque_nm: &[f64; 3]) -> bool {
+        for i in 0..3 {
+            self.max_abs_torque_nm[i] = self.max_abs_torque_nm[i].max(torque_nm[i].abs());
+        }
+        let violated = violates_torque_bound(torque_nm, &self.torque_limit_nm);
+        self.torque_bound_violations += u64::from(violated);
+        violated
+    }
+
+    /// Checks the torque the plant *applied* against Γ̄ (it must never exceed it); returns true
+    /// and counts the tick when it does.
+    pub fn check_applied_torque(&mut self, applied_nm: &[f64; 3]) -> bool {
+        let violated = violates_torque_bound(applied_nm, &self.torque_limit_nm);
+        self.applied_torque_violations += u64::from(violated);
+        violated
+    }
+
+    /// Sets the law reported (the monitor learns it from the first `Torque`).
+    pub fn set_law(&mut self, law: Law) {
+        self.law = law;
+    }
+
+    /// Ticks added so far (with or without torque).
+    #[must_use]
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// Ticks added by [`SummaryBuilder::add_without_torque`].
+    #[must_use]
+    pub fn ticks_without_torque(&self) -> u64 {
+        self.ticks_without_torque
+    }
+
+    /// Ticks counted by [`SummaryBuilder::check_applied_torque`].
+    #[must_use]
+    pub fn applied_torque_violations(&self) -> u64 {
+        self.applied_torque_violations
+    }
+
+    fn count_flags(&mut self, f: u32) {
+        self.deadline_misses += u64::from(f & flags::DEADLINE_MISSED != 0);
+        self.failsafe_ticks += u64::from(f & flags::FAILSAFE != 0);
+        self.degraded_ticks += u64::from(f & flags::DEGRADED != 0);
     }
 
     /// The summary so far.
@@ -146,6 +276,15 @@ impl SummaryBuilder {
             degraded_ticks: self.degraded_ticks,
             rejected_samples: self.rejected_samples,
             latency_ns,
+            mode: None,
+            ticks_without_torque: None,
+            lost_ticks: None,
+            applied_torque_violations: None,
+            plant_restarts: None,
+            unmatched_torques: None,
+            tick_rate_hz: None,
+            rejected_by: None,
+            timing_ns: None,
         }
     }
 }
@@ -196,5 +335,59 @@ mod tests {
             assert!(v.get(key).is_some(), "missing {key}");
         }
         assert_eq!(v["law"], "adrc");
+    }
+
+    #[test]
+    fn in_process_summary_has_none_of_the_monitor_fields() {
+        let b = SummaryBuilder::new(&Config::default(), Law::Adrc);
+        let v = serde_json::to_value(b.build(None)).unwrap();
+        for key in [
+            "latency_ns",
+            "mode",
+            "ticks_without_torque",
+            "lost_ticks",
+            "applied_torque_violations",
+            "plant_restarts",
+            "unmatched_torques",
+            "tick_rate_hz",
+            "rejected_by",
+            "timing_ns",
+        ] {
+            assert!(v.get(key).is_none(), "unexpected {key}");
+        }
+    }
+
+    #[test]
+    fn a_tick_without_torque_counts_but_stays_out_of_ise_and_bounds() {
+        let c = Config::default();
+        let mut b = SummaryBuilder::new(&c, Law::Adrc);
+        let s = State {
+            header: adrc_common::sample::Header {
+                flags: flags::DEADLINE_MISSED | flags::FAILSAFE,
+                ..Default::default()
+            },
+            ..State::default()
+        };
+        let t = Torque {
+            q_err: [1.0, 0.0, 0.0, 0.0],
+            ..Torque::default()
+        };
+        let mut r = TickRecord::new(&c, &s, &t);
+        r.torque_nm = [f64::NAN; 3];
+        r.omega_e_rad_s = [f64::NAN; 3];
+        r.q_err = [f64::NAN; 4];
+        b.add_without_torque(&r);
+        assert!(b.check_applied_torque(&[0.0, 0.0, 5e-3]));
+        assert!(!b.check_applied_torque(&[9.6e-3, 0.0, 0.0]));
+        b.set_law(Law::QuaternionPd);
+        let sum = b.build(None);
+        assert_eq!(sum.ticks, 1);
+        assert_eq!(b.ticks_without_torque(), 1);
+        assert_eq!(b.applied_torque_violations(), 1);
+        assert_eq!(sum.torque_bound_violations, 0);
+        assert_eq!(sum.ise_beta, 0.0);
+        assert_eq!(sum.max_abs_torque_nm, [0.0; 3]);
+        assert_eq!((sum.deadline_misses, sum.failsafe_ticks), (1, 1));
+        assert_eq!(sum.law, "quaternion-pd");
     }
 }

@@ -26,9 +26,19 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> Result<()> {
-    if let Some(Command::Compare { adrc, pd, out }) = args.command {
-        let out = out.unwrap_or_else(|| adrc.parent().unwrap_or(Path::new(".")).to_path_buf());
-        return compare(&adrc, &pd, &out);
+    match args.command {
+        Some(Command::Compare { adrc, pd, out }) => {
+            let out = out.unwrap_or_else(|| adrc.parent().unwrap_or(Path::new(".")).to_path_buf());
+            return compare(&adrc, &pd, &out);
+        }
+        Some(Command::Figures { run }) => {
+            let loaded = adrc_figures::load_run(&run)?;
+            for f in adrc_figures::render_run(&loaded, &run)? {
+                println!("wrote {}", f.display());
+            }
+            return Ok(());
+        }
+        None => {}
     }
     let config = match &args.config {
         Some(path) => Config::load(path)?,
@@ -161,6 +171,11 @@ struct Args {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Redraws the figures (3-6) of an existing run directory (from sim or the monitor).
+    Figures {
+        /// The run directory (holding ticks.csv and summary.json).
+        run: PathBuf,
+    },
     /// Draws the paper's comparison figures (3, 4, 6, 7, 8) from an adrc and a quaternion-pd run.
     Compare {
         /// Run directory of the adrc run.

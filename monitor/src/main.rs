@@ -1,0 +1,184 @@
+//! `monitor`: records a multi-process run. It drains the State, Torque and Estimate queues on a
+//! timer (it never wakes per sample, so it never slows the loop), joins them with
+//! [`adrc_monitor::live::Recorder`], appends `ticks.csv` and `timing.csv` as it goes, publishes
+//! its progress (lockstep flow control) and, at the end of the run or on SIGINT/SIGTERM, writes
+//! `summary.json`, the latency histograms and the figures.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use adrc_common::sample::{Estimate, State, Torque};
+use adrc_ipc::service::{liveness, Progress, Stream};
+use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
+use adrc_ipc::{sched, LoopNode, Role};
+use adrc_monitor::live::{report, status_line, Recorder, RunLogs};
+use adrc_monitor::output;
+use anyhow::{Context, Result};
+use clap::Parser;
+
+/// Polls the END_OF_RUN State's row may wait for its Torque before it is written without one.
+const END_OF_RUN_GRACE_POLLS: u32 = 50;
+/// Longest time rows stay in the write buffers (a SIGKILL loses at most this much).
+const MAX_FLUSH_INTERVAL_S: f64 = 0.25;
+
+fn main() -> ExitCode {
+    exit_code("monitor", run(&Args::parse()))
+}
+
+fn run(args: &Args) -> Result<()> {
+    let config = args.common.load_config()?;
+    let rt = &config.runtime;
+    let out = &args.out;
+    // The node first: a second monitor of the same run is refused before it touches any file.
+    let node = LoopNode::new(&args.common.prefix, Role::Monitor, &config)?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    output::write_config(out, &config).context("writing config.toml")?;
+    warn_all("monitor", &sched::apply(&rt.monitor));
+    let depth = rt.monitor_buffer_ticks as usize;
+    // Subscribed in reverse order of the loop, so that every State received has its Torque
+    // received too, and every Torque the Estimate it used (a monitor joining a running loop).
+    let estimates = node.inbox::<Estimate>(Stream::Estimate, depth, false)?;
+    let torques = node.inbox::<Torque>(Stream::Torque, depth, false)?;
+    let states = node.inbox::<State>(Stream::State, depth, false)?;
+    let progress = node.outbox::<Progress>(Stream::Progress, false)?;
+
+    let (mut logs, resumed) =
+        RunLogs::open(out).with_context(|| format!("cannot open the logs in {}", out.display()))?;
+    if resumed {
+        eprintln!(
+            "monitor: warning: continuing the logs already in {}",
+            out.display()
+        );
+    }
+    let mut rec = Recorder::new(&config);
+    let poll = Duration::from_millis(rt.monitor_poll_ms);
+    let status_every = Duration::from_secs_f64(rt.status_interval_s);
+    let flush_every = Duration::from_secs_f64(rt.status_interval_s.min(MAX_FLUSH_INTERVAL_S));
+    let (mut last_status, mut last_flush) = (Instant::now(), Instant::now());
+    let mut rows_at_status = 0;
+    let mut grace = 0;
+    let outcome = loop {
+        if node.termination_requested() {
+            eprintln!("monitor: stopping on request");
+            break Ok(());
+        }
+        // State, then Torque, then Estimate: what a row needs is in hand when it is decided.
+        let drained = (|| -> Result<(), adrc_ipc::IpcError> {
+            states.drain(|s| {
+                rec.on_state(s);
+            })?;
+            torques.drain(|t| {
+                rec.on_torque(t);
+            })?;
+            estimates.drain(|e| {
+                rec.on_estimate(e);
+            })?;
+            Ok(())
+        })();
+        if let Err(e) = drained {
+            break Err(anyhow::Error::new(e).context("receiving samples"));
+        }
+        let mut rows = rec.poll();
+        if rec.end_of_run_pending() {
+            grace += 1;
+            if grace > END_OF_RUN_GRACE_POLLS {
+                rows.extend(rec.finish());
+            }
+        }
+        if let Err(e) = logs.write(&rows) {
+            break Err(anyhow::Error::new(e).context("writing ticks.csv/timing.csv"));
+        }
+        if let Some((epoch, tick)) = rec.last_written() {
+            if let Err(e) = progress.send(&Progress { epoch, tick }) {
+                break Err(anyhow::Error::new(e).context("publishing progress"));
+            }
+        }
+        if rec.end_of_run_written() {
+            break Ok(());
+        }
+        if last_flush.elapsed() >= flush_every {
+            last_flush = Instant::now();
+            if let Err(e) = logs.flush() {
+                break Err(anyhow::Error::new(e).context("writing ticks.csv/timing.csv"));
+            }
+        }
+        if last_status.elapsed() >= status_every {
+            let dt = last_status.elapsed().as_secs_f64();
+            last_status = Instant::now();
+            let rate = (rec.rows() - rows_at_status) as f64 / dt;
+            rows_at_status = rec.rows();
+            eprintln!(
+                "monitor: {}",
+                status_line(&rec, rate, &alive(node.prefix()))
+            );
+        }
+        std::thread::sleep(poll);
+    };
+
+    // Finalise whatever happened: every row the monitor holds is written.
+    logs.write(&rec.finish())
+        .and_then(|()| logs.flush())
+        .context("writing ticks.csv/timing.csv")?;
+    drop(logs);
+    let summary = rec.summary();
+    output::write_summary(out, &summary).context("writing summary.json")?;
+    rec.histograms()
+        .write_files(out)
+        .context("writing the latency histograms")?;
+    if rec.states_received() == 0 {
+        eprintln!(
+            "monitor: warning: no State received on prefix {:?}; wrote an empty run",
+            node.prefix()
+        );
+    }
+    print!("{}", report(&summary));
+    println!("  wrote {}", out.display());
+    if !args.no_figures && summary.ticks > 0 {
+        match adrc_figures::load_run(out).and_then(|run| adrc_figures::render_run(&run, out)) {
+            Ok(files) => println!("  {} figures", files.len()),
+            Err(e) => eprintln!("monitor: warning: no figures: {e}"),
+        }
+    }
+    drop((states, torques, estimates, progress));
+    drop(node);
+    outcome
+}
+
+fn alive(prefix: &str) -> String {
+    match liveness(prefix) {
+        Ok(l) => {
+            let up = [
+                ("plant", l.plant),
+                ("controller", l.controller),
+                ("observer", l.observer),
+            ];
+            let names: Vec<&str> = up.iter().filter(|u| u.1).map(|u| u.0).collect();
+            if names.is_empty() {
+                "none".to_string()
+            } else {
+                names.join(" ")
+            }
+        }
+        Err(e) => format!("? ({e})"),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Command line.
+
+/// The monitor process: subscribes to every sample of a run, writes ticks.csv, timing.csv,
+/// the latency histograms (HdrHistogram text, µs), summary.json and the figures into a run
+/// directory, and prints a status line every `runtime.status_interval_s`.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Run directory to write (an existing ticks.csv/timing.csv there is continued).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Skip drawing the figures.
+    #[arg(long)]
+    no_figures: bool,
+}
