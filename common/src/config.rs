@@ -259,7 +259,7 @@ impl Default for ControllerConfig {
             m2_nm: [9.6e-3, 9.6e-3, 4.9e-3],
             shortest_rotation: false,
             shortest_rotation_hysteresis: 0.05,
-            max_estimate_age_ticks: 5,
+            max_estimate_age_ticks: 20,
         }
     }
 }
@@ -371,7 +371,7 @@ impl Default for ProcessConfig {
 pub struct RuntimeConfig {
     /// `realtime` or `lockstep`.
     pub mode: Mode,
-    /// Realtime: the plant waits for `Torque(k)` until t_k + deadline_fraction·h.
+    /// Realtime: the plant waits for `Torque(k)` until deadline_fraction·h after publishing `State(k)`.
     pub deadline_fraction: f64,
     /// Realtime: missed ticks during which the last torque is held before failsafe (zero torque).
     pub hold_ticks: u64,

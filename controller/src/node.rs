@@ -281,7 +281,9 @@ mod tests {
 
     #[test]
     fn estimate_rules_of_design_section_3() {
-        let c = Controller::new(&Config::default(), Law::Adrc).unwrap();
+        let mut cfg = Config::default();
+        cfg.controller.max_estimate_age_ticks = 5;
+        let c = Controller::new(&cfg, Law::Adrc).unwrap();
         assert_eq!(c.judge_estimate(10, 1, None), EstimateUse::Missing);
         assert_eq!(
             c.judge_estimate(10, 1, Some(&estimate(10, 1, true))),
@@ -338,7 +340,8 @@ mod tests {
     #[test]
     fn degraded_tick_runs_without_feedforward() {
         let mut c = Controller::new(&Config::default(), Law::Adrc).unwrap();
-        let s = state(10, [1.0, 0.0, 0.0, 0.0]);
+        let s = state(30, [1.0, 0.0, 0.0, 0.0]);
+        // 28 ticks old: older than max_estimate_age_ticks (20 by default).
         let t = c.on_state(&s, Some(&estimate(2, 1, true)));
         assert_ne!(t.header.flags & flags::DEGRADED, 0);
         assert_eq!(t.zeta_hat_nm, [0.0; 3]);

@@ -169,6 +169,18 @@ impl Eso {
         self.output()
     }
 
+    /// Propagates one period without a measurement (a tick whose `Torque` never arrived), with
+    /// the torque the plant held over it.
+    pub fn predict(&mut self, torque_nm: &Vector3<f64>) -> EsoOutput {
+        for i in 0..3 {
+            let limit = self.torque_limit_nm[i];
+            let u = torque_nm[i].clamp(-limit, limit);
+            let g = &self.gains[i];
+            self.x[i] = g.phi * self.x[i] + g.input * u;
+        }
+        self.output()
+    }
+
     /// The current estimate (for tick k+1 after the update of tick k).
     #[must_use]
     pub fn output(&self) -> EsoOutput {

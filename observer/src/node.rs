@@ -15,7 +15,9 @@ use crate::Eso;
 pub struct Observer {
     eso: Eso,
     warmup_ticks: u64,
+    max_bridged_ticks: u64,
     last: Option<(u64, u64)>,
+    last_torque_nm: Vector3<f64>,
     reinitialisations: u64,
 }
 
@@ -25,7 +27,9 @@ impl Observer {
         Ok(Observer {
             eso: Eso::new(config)?,
             warmup_ticks: config.observer.warmup_ticks,
+            max_bridged_ticks: config.runtime.hold_ticks,
             last: None,
+            last_torque_nm: Vector3::zeros(),
             reinitialisations: 0,
         })
     }
@@ -45,17 +49,27 @@ impl Observer {
 
     /// Processes `Torque(k)` and returns `Estimate(k+1)`.
     ///
-    /// The ESO integrates one period per call, so it needs consecutive ticks of one epoch: on a
-    /// gap or a new epoch it re-initialises from the measurement (and is not warm again until
-    /// `warmup_ticks` measurements later) instead of integrating over a wrong interval.
+    /// The ESO integrates one period per call. A short gap in the ticks (torques the observer
+    /// never saw, at most `runtime.hold_ticks`) is bridged by propagating without measurement
+    /// under the last torque — what the plant holds over missed ticks — so that one late sample
+    /// does not throw the disturbance estimate away. A longer gap, a step back or a new epoch
+    /// re-initialises from the measurement (not warm again until `warmup_ticks` later).
     pub fn on_torque(&mut self, torque: &Torque) -> Estimate {
         let (tick, epoch) = (torque.header.tick, torque.header.epoch);
-        let consecutive = matches!(self.last, Some((t, e)) if e == epoch && tick == t + 1);
-        if !consecutive && self.eso.measurements() > 0 {
-            self.eso.reset();
-            self.reinitialisations += 1;
+        match self.last {
+            Some((t, e)) if e == epoch && tick > t && tick - t - 1 <= self.max_bridged_ticks => {
+                for _ in t + 1..tick {
+                    self.eso.predict(&self.last_torque_nm);
+                }
+            }
+            _ if self.eso.measurements() > 0 => {
+                self.eso.reset();
+                self.reinitialisations += 1;
+            }
+            _ => {}
         }
         self.last = Some((tick, epoch));
+        self.last_torque_nm = Vector3::from(torque.torque_nm);
         let out = self.eso.update(
             &Vector3::from(torque.omega_e_rad_s),
             &Vector3::from(torque.torque_nm),
@@ -114,10 +128,36 @@ mod tests {
         let mut o = Observer::new(&c).unwrap();
         o.on_torque(&torque(0, 1, 0.1));
         assert_eq!(o.on_torque(&torque(1, 1, 0.1)).header.flags, flags::WARM);
-        assert_eq!(o.on_torque(&torque(5, 1, 0.1)).header.flags, 0);
+        // A gap longer than hold_ticks (20) cannot be bridged.
+        assert_eq!(o.on_torque(&torque(30, 1, 0.1)).header.flags, 0);
         assert_eq!(o.reinitialisations(), 1);
-        o.on_torque(&torque(6, 1, 0.1));
-        assert_eq!(o.on_torque(&torque(7, 2, 0.1)).header.flags, 0);
+        o.on_torque(&torque(31, 1, 0.1));
+        assert_eq!(o.on_torque(&torque(32, 2, 0.1)).header.flags, 0);
         assert_eq!(o.reinitialisations(), 2);
+        // A step back within the epoch (a duplicate that slipped through) re-initialises too.
+        o.on_torque(&torque(33, 2, 0.1));
+        o.on_torque(&torque(33, 2, 0.1));
+        assert_eq!(o.reinitialisations(), 3);
+    }
+
+    #[test]
+    fn a_short_gap_is_bridged_like_a_missed_measurement() {
+        // Bridging two missing ticks must equal running the ESO through them without a
+        // measurement under the held torque, and must keep the estimate warm.
+        let c = Config::default();
+        let mut o = Observer::new(&c).unwrap();
+        let mut eso = Eso::new(&c).unwrap();
+        let held = Vector3::new(1e-3, -2e-3, 0.5e-3);
+        let mut t0 = torque(0, 1, 0.2);
+        t0.torque_nm = held.into();
+        o.on_torque(&t0);
+        eso.update(&Vector3::new(0.2, 0.0, 0.0), &held);
+        let e = o.on_torque(&torque(3, 1, 0.1));
+        eso.predict(&held);
+        eso.predict(&held);
+        let expected = eso.update(&Vector3::new(0.1, 0.0, 0.0), &Vector3::zeros());
+        assert_eq!(e.zeta_hat_nm, <[f64; 3]>::from(expected.zeta_hat_nm));
+        assert_eq!(e.header.flags, flags::WARM);
+        assert_eq!(o.reinitialisations(), 0);
     }
 }

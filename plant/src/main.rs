@@ -134,11 +134,14 @@ fn run(args: &Args) -> Result<()> {
                 }
             }
         } else {
+            // The controller's budget runs from the State's publication, not from the scheduled
+            // tick: when the plant itself wakes late (the VM's timer, ms at worst here) the
+            // answer can still make it; the lateness is recorded on its own.
             next_torque(
                 &torques,
                 wait,
                 budget_ns,
-                scheduled + deadline_ns,
+                state.header.publish_ns + deadline_ns,
                 epoch,
                 k,
                 &mut rejected,
