@@ -3,6 +3,8 @@
 #
 #   scripts/launch.sh [--config FILE] [--mode realtime|lockstep] [--out DIR] [--prefix P]
 #                     [--law adrc|quaternion-pd] [--bin-dir DIR] [--no-build] [--no-figures]
+#                     [--restart never|on-failure] [--restart-delay S] [--max-restarts N]
+#                     [--fault kill:NAME@T | freeze:NAME@T+D | restart:NAME@T]...
 #
 # With no arguments: the paper scenario (config/paper.toml) in realtime at 1 kHz into a fresh
 # run directory runs/<date>-<mode>. Waits for the plant to finish the horizon and the monitor to
@@ -20,8 +22,12 @@ law=""
 bin_dir="$here/target/release"
 build=1
 figures=1
+restart=never
+restart_delay=0.5
+max_restarts=5
+faults=()
 
-usage() { sed -n '2,11p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,13p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch: error: $*" >&2; exit 2; }
 
 while [ $# -gt 0 ]; do
@@ -34,6 +40,10 @@ while [ $# -gt 0 ]; do
     --bin-dir) bin_dir="${2:?--bin-dir needs a directory}"; build=0; shift 2 ;;
     --no-build) build=0; shift ;;
     --no-figures) figures=0; shift ;;
+    --restart) restart="${2:?--restart needs never or on-failure}"; shift 2 ;;
+    --restart-delay) restart_delay="${2:?--restart-delay needs seconds}"; shift 2 ;;
+    --max-restarts) max_restarts="${2:?--max-restarts needs a count}"; shift 2 ;;
+    --fault) faults+=("${2:?--fault needs ACTION:NAME@T}"); shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) usage >&2; die "unknown argument: $1" ;;
   esac
@@ -41,6 +51,14 @@ done
 
 case "$mode" in realtime|lockstep) ;; *) die "--mode must be realtime or lockstep (got $mode)" ;; esac
 case "$law" in ""|adrc|quaternion-pd) ;; *) die "--law must be adrc or quaternion-pd (got $law)" ;; esac
+case "$restart" in never|on-failure) ;; *) die "--restart must be never or on-failure (got $restart)" ;; esac
+[[ "$max_restarts" =~ ^[0-9]+$ ]] || die "--max-restarts must be a whole number (got $max_restarts)"
+[[ "$restart_delay" =~ ^[0-9]+(\.[0-9]+)?$ ]] || die "--restart-delay must be seconds (got $restart_delay)"
+for f in "${faults[@]+"${faults[@]}"}"; do
+  [[ "$f" =~ ^(kill|restart):(plant|controller|observer|monitor)@[0-9]+(\.[0-9]+)?$ ||
+     "$f" =~ ^freeze:(plant|controller|observer|monitor)@[0-9]+(\.[0-9]+)?\+[0-9]+(\.[0-9]+)?$ ]] ||
+    die "bad --fault '$f': use kill:NAME@T, freeze:NAME@T+D or restart:NAME@T (NAME: plant, controller, observer, monitor; T, D in s)"
+done
 [ -f "$config" ] || die "config file not found: $config"
 [ -n "$out" ] || out="$here/runs/$(date +%Y%m%d-%H%M%S)-$mode"
 
@@ -54,31 +72,78 @@ done
 
 mkdir -p "$out/pids" "$out/logs" || die "cannot create $out"
 common=(--config "$config" --prefix "$prefix" --mode "$mode")
-declare -A pid=()
+declare -A sup=()   # supervisor subshell of each role; the role's current pid is in pids/<name>.pid
+rm -f "$out/.stopping" "$out"/.restart-* "$out/faults.log" "$out"/pids/*.pid
 
-start() { # name args...
+# Runs one role under the restart policy: a crash (non-zero exit, a signal such as SIGKILL) is
+# restarted after --restart-delay, at most --max-restarts times, with --restart on-failure; a
+# fault-injected restart (restart:NAME@T) always is. pids/<name>.pid follows the live process.
+supervise() { # name args...
   local name=$1; shift
-  "$bin_dir/$name" "$@" >"$out/logs/$name.log" 2>&1 &
-  pid[$name]=$!
-  echo "${pid[$name]}" >"$out/pids/$name.pid"
+  local n=0 p rc
+  while :; do
+    "$bin_dir/$name" "$@" >>"$out/logs/$name.log" 2>&1 &
+    p=$!
+    echo "$p" >"$out/pids/$name.pid"
+    wait "$p"; rc=$?
+    [ -f "$out/.stopping" ] && exit "$rc"
+    if [ -f "$out/.restart-$name" ]; then
+      rm -f "$out/.restart-$name"
+      echo "launch: restarting $name (fault injection)" >&2
+      continue
+    fi
+    [ "$rc" -eq 0 ] && exit 0
+    if [ "$restart" != on-failure ] || [ "$n" -ge "$max_restarts" ]; then exit "$rc"; fi
+    n=$((n + 1))
+    echo "launch: $name exited with status $rc; restart $n of $max_restarts in ${restart_delay}s" >&2
+    echo "$(date +%s.%N) restart $name status=$rc" >>"$out/faults.log"
+    sleep "$restart_delay"
+  done
 }
 
+start() { # name args...
+  local name=$1
+  supervise "$@" &
+  sup[$name]=$!
+  while [ ! -s "$out/pids/$name.pid" ]; do sleep 0.01; done
+}
+
+role_pid() { cat "$out/pids/$1.pid" 2>/dev/null; }
 alive() { kill -0 "$1" 2>/dev/null; }
 
-stop_all() { # SIGTERM, then SIGKILL whatever is left after 3 s
-  local p
-  for p in "${pid[@]}"; do alive "$p" && kill -TERM "$p" 2>/dev/null; done
+stop_all() { # SIGTERM every role, then SIGKILL whatever is left after 3 s
+  touch "$out/.stopping"
+  local name p
+  for name in "${!sup[@]}"; do p=$(role_pid "$name"); [ -n "$p" ] && alive "$p" && kill -TERM "$p" 2>/dev/null; done
   for _ in $(seq 30); do
     local any=0
-    for p in "${pid[@]}"; do alive "$p" && any=1; done
+    for name in "${!sup[@]}"; do p=$(role_pid "$name"); [ -n "$p" ] && alive "$p" && any=1; done
     [ $any = 0 ] && break
     sleep 0.1
   done
-  for p in "${pid[@]}"; do alive "$p" && kill -KILL "$p" 2>/dev/null; done
+  for name in "${!sup[@]}"; do p=$(role_pid "$name"); [ -n "$p" ] && alive "$p" && kill -KILL "$p" 2>/dev/null; done
+  for p in "${sup[@]}"; do kill "$p" 2>/dev/null; done
   wait 2>/dev/null
 }
 
 cleanup() { "$bin_dir/adrc-shm" clean --prefix "$prefix" >/dev/null 2>&1 || true; }
+
+# One fault, T seconds after the plant started (realtime: T is the simulated time, ±1 tick).
+inject() { # spec
+  local spec=$1 action=${1%%:*} rest=${1#*:}
+  local name=${rest%%@*} when=${rest#*@} dur=""
+  if [ "$action" = freeze ]; then dur=${when#*+}; when=${when%%+*}; fi
+  sleep "$when"
+  [ -f "$out/.stopping" ] && return
+  local p; p=$(role_pid "$name")
+  echo "$(date +%s.%N) $action $name pid=$p" >>"$out/faults.log"
+  echo "launch: fault $spec (pid $p)" >&2
+  case "$action" in
+    kill) kill -KILL "$p" ;;
+    freeze) kill -STOP "$p"; sleep "$dur"; kill -CONT "$p" ;;
+    restart) touch "$out/.restart-$name"; kill -TERM "$p" ;;
+  esac
+}
 
 interrupted() {
   echo "launch: interrupted, stopping the process set" >&2
@@ -98,34 +163,42 @@ start controller "${common[@]}" "${controller_args[@]}"
 sleep 0.2   # let the subscribers connect; the plant also waits for them (startup_timeout_s)
 start plant "${common[@]}"
 
-# The monitor's status lines, live.
-tail -n +1 -f "$out/logs/monitor.log" --pid "${pid[monitor]}" >&2 &
+injectors=()
+for f in "${faults[@]+"${faults[@]}"}"; do inject "$f" & injectors+=($!); done
+
+# The monitor's status lines, live (its log survives restarts: each run appends).
+tail -n +1 -F "$out/logs/monitor.log" 2>/dev/null >&2 &
 tailer=$!
 
 failed=0
-wait "${pid[plant]}"; rc=$?
+wait "${sup[plant]}"; rc=$?
 if [ $rc -ne 0 ]; then echo "launch: plant exited with $rc (see $out/logs/plant.log)" >&2; failed=1; fi
+for p in "${injectors[@]+"${injectors[@]}"}"; do kill "$p" 2>/dev/null; done
 
 # The monitor ends by itself after the last tick; give it time to write the figures.
-for _ in $(seq 600); do alive "${pid[monitor]}" || break; sleep 0.1; done
-if alive "${pid[monitor]}"; then kill -TERM "${pid[monitor]}"; fi
-wait "${pid[monitor]}"; rc=$?
+for _ in $(seq 600); do alive "${sup[monitor]}" || break; sleep 0.1; done
+if alive "${sup[monitor]}"; then touch "$out/.stopping"; kill -TERM "$(role_pid monitor)"; fi
+wait "${sup[monitor]}"; rc=$?
 if [ $rc -ne 0 ]; then echo "launch: monitor exited with $rc (see $out/logs/monitor.log)" >&2; failed=1; fi
 
+touch "$out/.stopping"
 for name in controller observer; do
-  if alive "${pid[$name]}"; then
-    kill -TERM "${pid[$name]}"
-    wait "${pid[$name]}"; rc=$?
+  p=$(role_pid "$name")
+  if alive "$p"; then
+    kill -TERM "$p"
+    wait "${sup[$name]}"; rc=$?
   else
-    wait "${pid[$name]}"; rc=$?
+    wait "${sup[$name]}"; rc=$?
     echo "launch: $name had exited early (status $rc)" >&2
     failed=1
   fi
   if [ $rc -ne 0 ]; then echo "launch: $name exited with $rc (see $out/logs/$name.log)" >&2; failed=1; fi
 done
+sleep 0.2
 kill "$tailer" 2>/dev/null; wait "$tailer" 2>/dev/null
 stop_all
 cleanup
+rm -f "$out/.stopping"
 
 summary="$out/summary.json"
 if [ ! -f "$summary" ]; then

@@ -7,6 +7,7 @@ use adrc_common::gate::{TickGate, Verdict};
 use adrc_common::sample::{Estimate, State, Torque};
 use adrc_controller::node::RecentEstimates;
 use adrc_controller::Controller;
+use adrc_ipc::channel::idle_aware;
 use adrc_ipc::clock::monotonic_ns;
 use adrc_ipc::service::Stream;
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
@@ -48,12 +49,16 @@ fn run(args: &Args) -> Result<()> {
     let mut state_gate = TickGate::new();
     let mut recent = RecentEstimates::new(ESTIMATES_KEPT);
 
+    let mut last_input_ns = monotonic_ns();
     while !node.termination_requested() {
-        let Some(state) = states.recv_until(wait, budget_ns, monotonic_ns() + SLICE_NS, Some)?
-        else {
+        // Spinning while the plant is gone would burn a core for nothing: back off when idle.
+        let strategy = idle_aware(wait, last_input_ns);
+        let deadline = monotonic_ns() + SLICE_NS;
+        let Some(state) = states.recv_until(strategy, budget_ns, deadline, Some)? else {
             continue;
         };
         let received_ns = monotonic_ns();
+        last_input_ns = received_ns;
         if let Verdict::Reject(_) =
             state_gate.admit(state.header.epoch, state.header.tick, state.is_finite())
         {

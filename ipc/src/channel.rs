@@ -22,6 +22,24 @@ use crate::service::{iox, IpcError};
 /// The longest a blocking wait sleeps before re-checking, ns: bounds a lost wake-up and lets the
 /// caller notice a termination request.
 const MAX_BLOCK_NS: u64 = 50_000_000;
+/// Poll interval of a block-strategy wait without an event listener, ns.
+const IDLE_POLL_NS: u64 = 100_000;
+
+/// After this long without input a process stops spinning or yielding and sleeps between
+/// polls instead (DESIGN §5: controller and observer wait with bounded CPU while the plant is
+/// gone). The first sample after the pause is still seen within ~0.1 ms.
+pub const IDLE_AFTER_NS: u64 = 100_000_000;
+
+/// The strategy to wait with, given when the last input arrived: the configured one, or
+/// [`WaitStrategy::Block`] once idle for [`IDLE_AFTER_NS`].
+#[must_use]
+pub fn idle_aware(configured: WaitStrategy, last_input_ns: u64) -> WaitStrategy {
+    if monotonic_ns().saturating_sub(last_input_ns) > IDLE_AFTER_NS {
+        WaitStrategy::Block
+    } else {
+        configured
+    }
+}
 
 /// The publishing end of a stream.
 #[derive(Debug)]
@@ -145,7 +163,7 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
             },
             // No listener (the publisher does not notify): sleep a slice instead of spinning.
             None => {
-                std::thread::sleep(Duration::from_nanos(timeout_ns.min(100_000)));
+                std::thread::sleep(Duration::from_nanos(timeout_ns.min(IDLE_POLL_NS)));
                 Ok(())
             }
         }

@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use adrc_common::gate::{TickGate, Verdict};
 use adrc_common::sample::{Estimate, Torque};
+use adrc_ipc::channel::idle_aware;
 use adrc_ipc::clock::monotonic_ns;
 use adrc_ipc::service::Stream;
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
@@ -37,12 +38,16 @@ fn run(args: &Args) -> Result<()> {
     let (wait, budget_ns) = (rt.observer.wait, rt.observer.spin_budget_us * 1000);
     let mut gate = TickGate::new();
 
+    let mut last_input_ns = monotonic_ns();
     while !node.termination_requested() {
-        let Some(torque) = torques.recv_until(wait, budget_ns, monotonic_ns() + SLICE_NS, Some)?
-        else {
+        // Spinning while the plant is gone would burn a core for nothing: back off when idle.
+        let strategy = idle_aware(wait, last_input_ns);
+        let deadline = monotonic_ns() + SLICE_NS;
+        let Some(torque) = torques.recv_until(strategy, budget_ns, deadline, Some)? else {
             continue;
         };
         let received_ns = monotonic_ns();
+        last_input_ns = received_ns;
         // A new epoch needs nothing special here: `on_torque` re-initialises the ESO on any
         // epoch change or gap.
         if let Verdict::Reject(_) =

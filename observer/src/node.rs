@@ -10,11 +10,22 @@ use nalgebra::Vector3;
 
 use crate::Eso;
 
+/// Measurements an observer that joins a running loop needs before its estimate is used:
+/// 8 time constants 1/ω_o (the triple-pole error t²e^{−ω_o t} has decayed below 1 % of its
+/// start by then), at least one tick.
+#[must_use]
+pub fn join_warmup_ticks(config: &Config) -> u64 {
+    let time_constant_ticks = 1.0 / (config.observer.bandwidth_rad_s * config.scenario.period_s);
+    ((8.0 * time_constant_ticks).ceil() as u64).max(1)
+}
+
 /// The ESO wrapped with the sample contract of DESIGN §2.
 #[derive(Debug, Clone)]
 pub struct Observer {
     eso: Eso,
     warmup_ticks: u64,
+    join_warmup_ticks: u64,
+    required_warmup: u64,
     max_bridged_ticks: u64,
     last: Option<(u64, u64)>,
     last_torque_nm: Vector3<f64>,
@@ -27,6 +38,8 @@ impl Observer {
         Ok(Observer {
             eso: Eso::new(config)?,
             warmup_ticks: config.observer.warmup_ticks,
+            join_warmup_ticks: join_warmup_ticks(config),
+            required_warmup: config.observer.warmup_ticks,
             max_bridged_ticks: config.runtime.hold_ticks,
             last: None,
             last_torque_nm: Vector3::zeros(),
@@ -62,11 +75,20 @@ impl Observer {
                     self.eso.predict(&self.last_torque_nm);
                 }
             }
-            _ if self.eso.measurements() > 0 => {
-                self.eso.reset();
-                self.reinitialisations += 1;
+            _ => {
+                if self.eso.measurements() > 0 {
+                    self.eso.reset();
+                    self.reinitialisations += 1;
+                }
+                // Starting with the run (tick 0), x̂ = (ω_e, 0, 0) is the paper's initial
+                // condition; joining a running loop (a restart, a long gap) it is a guess that
+                // takes a few time constants to converge: not warm until then.
+                self.required_warmup = if tick == 0 {
+                    self.warmup_ticks
+                } else {
+                    self.warmup_ticks.max(self.join_warmup_ticks)
+                };
             }
-            _ => {}
         }
         self.last = Some((tick, epoch));
         self.last_torque_nm = Vector3::from(torque.torque_nm);
@@ -74,7 +96,7 @@ impl Observer {
             &Vector3::from(torque.omega_e_rad_s),
             &Vector3::from(torque.torque_nm),
         );
-        let warm = out.measurements > self.warmup_ticks;
+        let warm = out.measurements > self.required_warmup;
         Estimate {
             header: Header {
                 tick: tick + 1,
@@ -111,12 +133,30 @@ mod tests {
         let mut c = Config::default();
         c.observer.warmup_ticks = 2;
         let mut o = Observer::new(&c).unwrap();
-        let e = o.on_torque(&torque(7, 3, 0.0));
-        assert_eq!((e.header.tick, e.header.epoch), (8, 3));
+        let e = o.on_torque(&torque(0, 3, 0.0));
+        assert_eq!((e.header.tick, e.header.epoch), (1, 3));
         assert_eq!(e.header.flags & flags::WARM, 0);
-        o.on_torque(&torque(8, 3, 0.0));
+        o.on_torque(&torque(1, 3, 0.0));
         assert_eq!(
-            o.on_torque(&torque(9, 3, 0.0)).header.flags & flags::WARM,
+            o.on_torque(&torque(2, 3, 0.0)).header.flags & flags::WARM,
+            flags::WARM
+        );
+    }
+
+    #[test]
+    fn a_restarted_observer_is_warm_after_eight_time_constants() {
+        // ω_o = 200 rad/s, h = 1 ms: 1/ω_o = 5 ticks, 8 of them = 40.
+        let c = Config::default();
+        assert_eq!(join_warmup_ticks(&c), 40);
+        let mut o = Observer::new(&c).unwrap();
+        for k in 5000..5040 {
+            assert_eq!(o.on_torque(&torque(k, 1, 0.1)).header.flags, 0, "tick {k}");
+        }
+        assert_eq!(o.on_torque(&torque(5040, 1, 0.1)).header.flags, flags::WARM);
+        // Starting with the run, the paper's initial condition is used at once (warmup_ticks = 0).
+        let mut fresh = Observer::new(&c).unwrap();
+        assert_eq!(
+            fresh.on_torque(&torque(0, 1, 0.1)).header.flags,
             flags::WARM
         );
     }
@@ -125,18 +165,25 @@ mod tests {
     fn a_gap_or_a_new_epoch_reinitialises() {
         let mut c = Config::default();
         c.observer.warmup_ticks = 1;
+        let join = join_warmup_ticks(&c);
         let mut o = Observer::new(&c).unwrap();
         o.on_torque(&torque(0, 1, 0.1));
         assert_eq!(o.on_torque(&torque(1, 1, 0.1)).header.flags, flags::WARM);
         // A gap longer than hold_ticks (20) cannot be bridged.
         assert_eq!(o.on_torque(&torque(30, 1, 0.1)).header.flags, 0);
         assert_eq!(o.reinitialisations(), 1);
-        o.on_torque(&torque(31, 1, 0.1));
-        assert_eq!(o.on_torque(&torque(32, 2, 0.1)).header.flags, 0);
+        for k in 31..30 + join {
+            assert_eq!(o.on_torque(&torque(k, 1, 0.1)).header.flags, 0);
+        }
+        assert_eq!(
+            o.on_torque(&torque(30 + join, 1, 0.1)).header.flags,
+            flags::WARM
+        );
+        assert_eq!(o.on_torque(&torque(0, 2, 0.1)).header.flags, 0);
         assert_eq!(o.reinitialisations(), 2);
         // A step back within the epoch (a duplicate that slipped through) re-initialises too.
-        o.on_torque(&torque(33, 2, 0.1));
-        o.on_torque(&torque(33, 2, 0.1));
+        o.on_torque(&torque(1, 2, 0.1));
+        o.on_torque(&torque(1, 2, 0.1));
         assert_eq!(o.reinitialisations(), 3);
     }
 
