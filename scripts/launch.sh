@@ -167,7 +167,7 @@ injectors=()
 for f in "${faults[@]+"${faults[@]}"}"; do inject "$f" & injectors+=($!); done
 
 # The monitor's status lines, live (its log survives restarts: each run appends).
-tail -n +1 -F "$out/logs/monitor.log" 2>/dev/null >&2 &
+(tail -n +1 -F "$out/logs/monitor.log" 2>/dev/null | grep --line-buffered '^monitor: ' >&2) &
 tailer=$!
 
 failed=0
@@ -195,8 +195,10 @@ for name in controller observer; do
   if [ $rc -ne 0 ]; then echo "launch: $name exited with $rc (see $out/logs/$name.log)" >&2; failed=1; fi
 done
 sleep 0.2
-kill "$tailer" 2>/dev/null; wait "$tailer" 2>/dev/null
+pkill -P "$tailer" 2>/dev/null; kill "$tailer" 2>/dev/null; wait "$tailer" 2>/dev/null
 stop_all
+# The monitor's run summary (the last one, should it have been restarted).
+awk '/^law /{buf=""} {buf=buf $0 "\n"} END{printf "%s", buf}' "$out/logs/monitor.log" | grep -v '^monitor: '
 cleanup
 rm -f "$out/.stopping"
 
