@@ -5,7 +5,8 @@
 //!   produce the same bytes);
 //! * [`ise`]: the ISE indices (19)–(21);
 //! * [`summary`]: the run summary written as `summary.json`, including the per-tick torque
-//!   bound check.
+//!   bound check;
+//! * [`faults`]: losses and recoveries of the processes (`faults` in `summary.json`).
 //!
 //! ```
 //! use adrc_monitor::ise::Ise;
@@ -15,6 +16,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod faults;
 pub mod ise;
 pub mod latency;
 pub mod live;

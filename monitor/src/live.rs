@@ -28,6 +28,7 @@ use adrc_common::flags;
 use adrc_common::gate::{Rejection, TickGate, Verdict};
 use adrc_common::sample::{Estimate, State, Torque};
 
+use crate::faults::{FaultDetector, FaultEvent, Faults, Process, RowObs, RunCounters};
 use crate::latency::LatencyHistogram;
 use crate::output::TICKS_FILE;
 use crate::record::{TickRecord, TicksWriter};
@@ -212,7 +213,8 @@ fn percentiles(l: Option<LatencyNs>) -> String {
 
 /// The monitor's one-line live status, e.g. `t=3.0s tick=3000 rate=1000/s loop p50=12.3us
 /// p99=40.1us max=210.0us misses=0 violations=0 rejected=0 lost=0 alive: plant controller
-/// observer`; `alive` lists the live processes.
+/// observer`; `alive` lists the live processes. While processes are lost it ends with e.g.
+/// `LOST: controller since tick 3000`.
 #[must_use]
 pub fn status_line(rec: &Recorder, rows_per_s: f64, alive: &str) -> String {
     let s = rec.summary();
@@ -234,14 +236,83 @@ pub fn status_line(rec: &Recorder, rows_per_s: f64, alive: &str) -> String {
     } else {
         "-".to_string()
     };
+    let lost: Vec<String> = rec
+        .faults()
+        .lost()
+        .iter()
+        .map(|(role, k)| format!("{role} since tick {k}"))
+        .collect();
+    let lost = if lost.is_empty() {
+        String::new()
+    } else {
+        format!(" LOST: {}", lost.join(", "))
+    };
     format!(
         "t={t} tick={tick} rate={rows_per_s:.0}/s {lat} misses={} violations={}{applied} \
-         rejected={} lost={} alive: {alive}",
+         rejected={} lost={} alive: {alive}{lost}",
         s.deadline_misses,
         s.torque_bound_violations,
         s.rejected_samples,
         s.lost_ticks.unwrap_or(0),
     )
+}
+
+/// The end-of-run report's lines on faults: one per process that was lost, e.g.
+/// `  controller lost 1x: ticks 3000-3412 (silent)`; empty when none was.
+fn fault_lines(faults: &Faults) -> String {
+    let mut out = String::new();
+    for role in Process::ALL {
+        let f = faults.role(role);
+        if f.episodes.is_empty() {
+            continue;
+        }
+        let episodes: Vec<String> = f
+            .episodes
+            .iter()
+            .map(|e| {
+                let end = e
+                    .recovered_tick
+                    .map_or("not recovered".to_string(), |k| k.to_string());
+                format!("ticks {}-{end} ({})", e.lost_tick, e.how.name())
+            })
+            .collect();
+        out += &format!(
+            "  {:<15} lost {}x, restarts {}: {}\n",
+            role.name(),
+            f.episodes.len(),
+            f.restarts,
+            episodes.join(", ")
+        );
+    }
+    out
+}
+
+/// The last complete row of a `ticks.csv` (tick and t), if it has one: where a restarted
+/// monitor takes over.
+pub fn last_row(path: &Path) -> io::Result<Option<(u64, f64)>> {
+    const TAIL: u64 = 64 * 1024;
+    let mut f = File::open(path)?;
+    let len = f.metadata()?.len();
+    f.seek(SeekFrom::Start(len.saturating_sub(TAIL)))?;
+    let mut tail = Vec::new();
+    io::Read::read_to_end(&mut f, &mut tail)?;
+    let text = String::from_utf8_lossy(&tail);
+    // Only lines that end with a newline are complete.
+    let complete = text.rfind('\n').map_or("", |i| &text[..i]);
+    // Starting inside the file, the first line may be cut.
+    let skip = usize::from(len > TAIL);
+    Ok(complete
+        .lines()
+        .skip(skip)
+        .collect::<Vec<_>>()
+        .into_iter()
+        .rev()
+        .find_map(|line| {
+            let mut cols = line.split(',');
+            let tick = cols.next()?.parse::<u64>().ok()?;
+            let t = cols.next()?.parse::<f64>().ok()?;
+            Some((tick, t))
+        }))
 }
 
 /// The end-of-run report printed to stdout, one item a line.
@@ -287,6 +358,9 @@ pub fn report(s: &Summary) -> String {
     );
     if let Some(r) = s.tick_rate_hz {
         out += &format!("  tick rate       {r:.0} /s\n");
+    }
+    if let Some(f) = &s.faults {
+        out += &fault_lines(f);
     }
     out
 }
@@ -433,6 +507,7 @@ pub struct Recorder {
     last_state_ns: u64,
     end_of_run_seen: bool,
     end_of_run_written: bool,
+    faults: FaultDetector,
 }
 
 impl Recorder {
@@ -470,6 +545,7 @@ impl Recorder {
             last_state_ns: 0,
             end_of_run_seen: false,
             end_of_run_written: false,
+            faults: FaultDetector::new(config),
         }
     }
 
@@ -513,6 +589,7 @@ impl Recorder {
             self.hist.loop_latency.record(s.prev_loop_latency_ns);
         }
         self.end_of_run_seen |= h.flags & flags::END_OF_RUN != 0;
+        self.faults.on_state(&s);
         self.pending.push_back(s);
         verdict
     }
@@ -602,6 +679,7 @@ impl Recorder {
     /// and returns the rows written since the last call.
     pub fn finish(&mut self) -> Vec<LiveRow> {
         self.finish_epoch();
+        self.faults.finish();
         for t in std::mem::take(&mut self.torques).into_values() {
             self.discard_torque(&t);
         }
@@ -696,7 +774,30 @@ impl Recorder {
             estimate_age: h.estimate_age.percentiles(),
             tick_lateness: h.tick_lateness.percentiles(),
         });
+        s.faults = Some(self.faults.faults(RunCounters {
+            deadline_misses: s.deadline_misses,
+            failsafe_ticks: s.failsafe_ticks,
+            degraded_ticks: s.degraded_ticks,
+            ticks_without_torque: self.summary.ticks_without_torque(),
+        }));
         s
+    }
+
+    /// The fault detector (fed by this recorder's States and rows; the caller adds the wall
+    /// time and the liveness readings).
+    #[must_use]
+    pub fn faults(&self) -> &FaultDetector {
+        &self.faults
+    }
+
+    /// The fault detector, to feed it the wall time and liveness.
+    pub fn faults_mut(&mut self) -> &mut FaultDetector {
+        &mut self.faults
+    }
+
+    /// Loss and recovery events since the last call.
+    pub fn take_fault_events(&mut self) -> Vec<FaultEvent> {
+        self.faults.take_events()
     }
 
     /// Writes every pending row of the current epoch.
@@ -773,6 +874,16 @@ impl Recorder {
                 break;
             }
         }
+        self.faults.on_row(RowObs {
+            epoch,
+            tick: k,
+            t_s: s.t_s,
+            publish_ns: s.header.publish_ns,
+            has_torque: torque.is_some(),
+            flags: record.flags,
+            law: torque.and_then(|t| Law::from_id(t.law)),
+            tick_lateness_ns: s.tick_lateness_ns,
+        });
         self.end_of_run_written |= s.header.flags & flags::END_OF_RUN != 0;
         self.last_written = Some((epoch, k));
         self.last_t_s = s.t_s;
@@ -1312,6 +1423,8 @@ mod tests {
         let mut f = OpenOptions::new().append(true).open(&ticks).unwrap();
         f.write_all(b"2,0.002,0.99").unwrap();
         drop(f);
+        // Where a restarted monitor takes over: the last complete row.
+        assert_eq!(last_row(&ticks).unwrap(), Some((1, 0.001)));
         let (mut logs, resumed) = RunLogs::open(&dir).unwrap();
         assert!(resumed);
         logs.write(&rows[2..]).unwrap();
@@ -1337,6 +1450,86 @@ mod tests {
         let hgrm = std::fs::read_to_string(dir.join("loop_latency.hgrm")).unwrap();
         assert!(hgrm.contains("Total count    =            2]"), "{hgrm}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_controller_gap_is_in_the_faults_the_status_and_the_report() {
+        let c = Config::default();
+        let mut r = Recorder::new(&c);
+        let gap = 10..15;
+        for k in 0..30 {
+            let mut s = state(EPOCH, k);
+            if k > 0 && gap.contains(&(k - 1)) {
+                s.header.flags = flags::DEADLINE_MISSED | flags::TORQUE_HELD;
+            }
+            r.on_state(s);
+            if !gap.contains(&k) {
+                r.on_torque(torque(EPOCH, k));
+            }
+            r.poll();
+            if k == 16 {
+                let line = status_line(&r, 1000.0, "plant");
+                assert!(
+                    line.ends_with("alive: plant LOST: controller since tick 10"),
+                    "{line}"
+                );
+            }
+        }
+        let events: Vec<String> = r
+            .take_fault_events()
+            .iter()
+            .map(|e| e.to_string())
+            .collect();
+        assert_eq!(
+            events,
+            vec![
+                "controller lost at tick 10 (t=0.010s, silent)",
+                "controller recovered at tick 15 (t=0.015s) after 5 ticks",
+            ]
+        );
+        assert!(status_line(&r, 1000.0, "plant").ends_with("alive: plant"));
+        r.finish();
+        let s = r.summary();
+        let f = s.faults.as_ref().unwrap();
+        assert_eq!(f.controller.episodes.len(), 1);
+        let e = f.controller.episodes[0];
+        assert_eq!((e.lost_tick, e.recovered_tick), (10, Some(15)));
+        assert_eq!(f.controller.restarts, 1);
+        assert_eq!((f.deadline_misses, f.ticks_without_torque), (5, 5));
+        assert_eq!(s.deadline_misses, 5);
+        assert!(
+            report(&s).contains("  controller      lost 1x, restarts 1: ticks 10-15 (silent)\n"),
+            "{}",
+            report(&s)
+        );
+        let v = serde_json::to_value(&s).unwrap();
+        assert_eq!(v["faults"]["controller"]["episodes"][0]["how"], "silent");
+        assert_eq!(v["faults"]["plant"]["restarts"], 0);
+    }
+
+    #[test]
+    fn a_plant_restart_is_a_plant_episode() {
+        let c = Config::default();
+        let mut r = Recorder::new(&c);
+        let new = EPOCH + 5_000_000_000;
+        for k in 0..10 {
+            r.on_state(state(EPOCH, k));
+            r.on_torque(torque(EPOCH, k));
+        }
+        r.poll();
+        r.faults_mut().check_silence(9_000_000 + 60_000_000);
+        for k in 0..5 {
+            r.on_state(state(new, k));
+            r.on_torque(torque(new, k));
+        }
+        r.finish();
+        let s = r.summary();
+        let f = s.faults.unwrap();
+        assert_eq!(s.plant_restarts, Some(1));
+        assert_eq!(f.plant.restarts, 1);
+        let e = f.plant.episodes[0];
+        assert_eq!((e.lost_tick, e.recovered_tick), (10, Some(0)));
+        assert!(f.controller.episodes.is_empty() && f.observer.episodes.is_empty());
     }
 
     #[test]
@@ -1373,5 +1566,6 @@ mod tests {
             "{text}"
         );
         assert!(text.contains("tick rate       1000 /s"), "{text}");
+        assert!(!text.contains(" lost 1x"), "{text}");
     }
 }

@@ -3,17 +3,22 @@
 //! [`adrc_monitor::live::Recorder`], appends `ticks.csv` and `timing.csv` as it goes, publishes
 //! its progress (lockstep flow control) and, at the end of the run or on SIGINT/SIGTERM, writes
 //! `summary.json`, the latency histograms and the figures.
+//!
+//! It also watches the other processes ([`adrc_monitor::faults`]): after every drain it checks
+//! the plant's silence against CLOCK_MONOTONIC, every [`LIVENESS_INTERVAL`] it reads which
+//! iceoryx2 nodes are alive, and it prints one line on stderr at each loss and recovery.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use adrc_common::sample::{Estimate, State, Torque};
-use adrc_ipc::service::{liveness, Progress, Stream};
+use adrc_ipc::clock::monotonic_ns;
+use adrc_ipc::service::{liveness, Liveness, Progress, Stream};
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
-use adrc_monitor::live::{report, status_line, Recorder, RunLogs};
-use adrc_monitor::output;
+use adrc_monitor::live::{last_row, report, status_line, Recorder, RunLogs};
+use adrc_monitor::output::{self, TICKS_FILE};
 use anyhow::{Context, Result};
 use clap::Parser;
 
@@ -21,6 +26,8 @@ use clap::Parser;
 const END_OF_RUN_GRACE_POLLS: u32 = 50;
 /// Longest time rows stay in the write buffers (a SIGKILL loses at most this much).
 const MAX_FLUSH_INTERVAL_S: f64 = 0.25;
+/// How often the nodes' liveness is read (it costs ~0.2 ms).
+const LIVENESS_INTERVAL: Duration = Duration::from_millis(100);
 
 fn main() -> ExitCode {
     exit_code("monitor", run(&Args::parse()))
@@ -45,17 +52,26 @@ fn run(args: &Args) -> Result<()> {
 
     let (mut logs, resumed) =
         RunLogs::open(out).with_context(|| format!("cannot open the logs in {}", out.display()))?;
+    let mut rec = Recorder::new(&config);
     if resumed {
         eprintln!(
             "monitor: warning: continuing the logs already in {}",
             out.display()
         );
+        // A restarted monitor: it was gone from the file's last tick on.
+        let ticks = out.join(TICKS_FILE);
+        if let Some((tick, t_s)) =
+            last_row(&ticks).with_context(|| format!("cannot read {}", ticks.display()))?
+        {
+            rec.faults_mut().monitor_restarted(tick, t_s);
+        }
     }
-    let mut rec = Recorder::new(&config);
     let poll = Duration::from_millis(rt.monitor_poll_ms);
     let status_every = Duration::from_secs_f64(rt.status_interval_s);
     let flush_every = Duration::from_secs_f64(rt.status_interval_s.min(MAX_FLUSH_INTERVAL_S));
     let (mut last_status, mut last_flush) = (Instant::now(), Instant::now());
+    let mut last_liveness: Option<Instant> = None;
+    let mut alive = Err("not read yet".to_string());
     let mut rows_at_status = 0;
     let mut grace = 0;
     let outcome = loop {
@@ -79,12 +95,23 @@ fn run(args: &Args) -> Result<()> {
         if let Err(e) = drained {
             break Err(anyhow::Error::new(e).context("receiving samples"));
         }
+        rec.faults_mut().check_silence(monotonic_ns());
+        if last_liveness.is_none_or(|t| t.elapsed() >= LIVENESS_INTERVAL) {
+            last_liveness = Some(Instant::now());
+            alive = liveness(node.prefix()).map_err(|e| e.to_string());
+            if let Ok(l) = alive {
+                rec.faults_mut().on_liveness(l, monotonic_ns());
+            }
+        }
         let mut rows = rec.poll();
         if rec.end_of_run_pending() {
             grace += 1;
             if grace > END_OF_RUN_GRACE_POLLS {
                 rows.extend(rec.finish());
             }
+        }
+        for event in rec.take_fault_events() {
+            eprintln!("monitor: {event}");
         }
         if let Err(e) = logs.write(&rows) {
             break Err(anyhow::Error::new(e).context("writing ticks.csv/timing.csv"));
@@ -108,10 +135,7 @@ fn run(args: &Args) -> Result<()> {
             last_status = Instant::now();
             let rate = (rec.rows() - rows_at_status) as f64 / dt;
             rows_at_status = rec.rows();
-            eprintln!(
-                "monitor: {}",
-                status_line(&rec, rate, &alive(node.prefix()))
-            );
+            eprintln!("monitor: {}", status_line(&rec, rate, &alive_names(&alive)));
         }
         std::thread::sleep(poll);
     };
@@ -120,6 +144,9 @@ fn run(args: &Args) -> Result<()> {
     logs.write(&rec.finish())
         .and_then(|()| logs.flush())
         .context("writing ticks.csv/timing.csv")?;
+    for event in rec.take_fault_events() {
+        eprintln!("monitor: {event}");
+    }
     drop(logs);
     let summary = rec.summary();
     output::write_summary(out, &summary).context("writing summary.json")?;
@@ -145,8 +172,9 @@ fn run(args: &Args) -> Result<()> {
     outcome
 }
 
-fn alive(prefix: &str) -> String {
-    match liveness(prefix) {
+/// The live processes of the last liveness reading, for the status line.
+fn alive_names(alive: &Result<Liveness, String>) -> String {
+    match alive {
         Ok(l) => {
             let up = [
                 ("plant", l.plant),

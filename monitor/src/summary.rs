@@ -4,6 +4,7 @@ use adrc_common::config::{Config, Law};
 use adrc_common::flags;
 use serde::{Deserialize, Serialize};
 
+use crate::faults::Faults;
 use crate::ise::Ise;
 use crate::record::TickRecord;
 
@@ -86,6 +87,9 @@ pub struct Summary {
     /// Percentiles of the other timing histograms.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub timing_ns: Option<TimingNs>,
+    /// Losses and recoveries of each process, and the run's fault counters.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub faults: Option<Faults>,
 }
 
 /// Rejected samples by the process that rejected them.
@@ -285,6 +289,7 @@ impl SummaryBuilder {
             tick_rate_hz: None,
             rejected_by: None,
             timing_ns: None,
+            faults: None,
         }
     }
 }
@@ -352,6 +357,7 @@ mod tests {
             "tick_rate_hz",
             "rejected_by",
             "timing_ns",
+            "faults",
         ] {
             assert!(v.get(key).is_none(), "unexpected {key}");
         }
