@@ -14,7 +14,14 @@ pub enum Rejection {
     StaleEpoch,
     /// Not newer than the last accepted tick of this epoch (duplicate or out of order).
     OutOfOrder,
+    /// A newer epoch that does not start near tick 0: a restarted plant begins its run at tick
+    /// 0, so a sample claiming a new epoch deep into a run is not a restart.
+    ImplausibleEpoch,
 }
+
+/// A new epoch is believed only from a sample at most this many ticks into its run (a
+/// restarted plant starts at 0; a subscriber may miss its first few samples).
+pub const NEW_EPOCH_MAX_TICK: u64 = 100;
 
 /// What to do with a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -32,7 +39,7 @@ pub enum Verdict {
 pub struct RejectCounts {
     /// NaN/Inf.
     pub non_finite: u64,
-    /// Older epoch.
+    /// Older epoch, or a newer one that cannot be a restart.
     pub stale_epoch: u64,
     /// Duplicate or out-of-order tick.
     pub out_of_order: u64,
@@ -68,7 +75,8 @@ impl TickGate {
         } else {
             match self.epoch {
                 None => Verdict::NewEpoch,
-                Some(e) if epoch > e => Verdict::NewEpoch,
+                Some(e) if epoch > e && tick <= NEW_EPOCH_MAX_TICK => Verdict::NewEpoch,
+                Some(e) if epoch > e => Verdict::Reject(Rejection::ImplausibleEpoch),
                 Some(e) if epoch < e => Verdict::Reject(Rejection::StaleEpoch),
                 Some(_) => match self.last_tick {
                     Some(t) if tick <= t => Verdict::Reject(Rejection::OutOfOrder),
@@ -81,11 +89,7 @@ impl TickGate {
                 self.epoch = Some(epoch);
                 self.last_tick = Some(tick);
             }
-            Verdict::Reject(r) => match r {
-                Rejection::NonFinite => self.rejected.non_finite += 1,
-                Rejection::StaleEpoch => self.rejected.stale_epoch += 1,
-                Rejection::OutOfOrder => self.rejected.out_of_order += 1,
-            },
+            Verdict::Reject(r) => self.count(r),
         }
         verdict
     }
@@ -112,7 +116,7 @@ impl TickGate {
     pub fn count(&mut self, why: Rejection) {
         match why {
             Rejection::NonFinite => self.rejected.non_finite += 1,
-            Rejection::StaleEpoch => self.rejected.stale_epoch += 1,
+            Rejection::StaleEpoch | Rejection::ImplausibleEpoch => self.rejected.stale_epoch += 1,
             Rejection::OutOfOrder => self.rejected.out_of_order += 1,
         }
     }
@@ -145,6 +149,21 @@ mod tests {
         assert_eq!(g.admit(1, 4, false), Verdict::Reject(Rejection::NonFinite));
         assert_eq!(g.admit(1, 4, true), Verdict::Accept);
         assert_eq!(g.rejected().non_finite, 1);
+    }
+
+    #[test]
+    fn a_newer_epoch_deep_into_a_run_is_not_a_restart() {
+        let mut g = TickGate::new();
+        g.admit(100, 5000, true);
+        assert_eq!(
+            g.admit(101, 5001, true),
+            Verdict::Reject(Rejection::ImplausibleEpoch)
+        );
+        assert_eq!(g.admit(100, 5001, true), Verdict::Accept);
+        assert_eq!(g.admit(200, NEW_EPOCH_MAX_TICK, true), Verdict::NewEpoch);
+        // The first sample a (re)started reader sees may be anywhere in a run.
+        let mut fresh = TickGate::new();
+        assert_eq!(fresh.admit(100, 5000, true), Verdict::NewEpoch);
     }
 
     #[test]

@@ -85,7 +85,7 @@ fn run(args: &Args) -> Result<()> {
                 std::thread::sleep(std::time::Duration::from_millis(1));
             }
         }
-        estimates.drain(|e| recent.keep(e))?;
+        estimates.drain(|e| recent.keep(e, epoch))?;
         if lockstep && law == Law::Adrc && k > 0 {
             // Lockstep: Estimate(k) is part of tick k; wait for it (the observer computes it
             // from Torque(k−1) while the plant integrates).
@@ -96,7 +96,7 @@ fn run(args: &Args) -> Result<()> {
                 if let Some(e) =
                     estimates.recv_until(wait, budget_ns, monotonic_ns() + SLICE_NS, Some)?
                 {
-                    recent.keep(e);
+                    recent.keep(e, epoch);
                 }
             }
         }

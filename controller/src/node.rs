@@ -208,14 +208,15 @@ impl RecentEstimates {
         }
     }
 
-    /// Adds an estimate; NaN/Inf and anything not newer than what is kept of its epoch are
-    /// rejected and counted.
-    pub fn keep(&mut self, e: Estimate) {
+    /// Adds an estimate for the plant epoch `epoch`; NaN/Inf, another epoch's, and anything not
+    /// newer than what is kept are rejected and counted (another epoch's would otherwise push
+    /// real estimates out of the buffer).
+    pub fn keep(&mut self, e: Estimate, epoch: u64) {
         let not_newer = self
             .kept
             .iter()
             .any(|r| r.header.epoch == e.header.epoch && r.header.tick >= e.header.tick);
-        if !e.is_finite() || not_newer {
+        if !e.is_finite() || not_newer || e.header.epoch != epoch {
             self.rejected += 1;
             return;
         }
@@ -317,23 +318,25 @@ mod tests {
     #[test]
     fn recent_estimates_pick_the_newest_not_from_the_future() {
         let mut r = RecentEstimates::new(3);
-        r.keep(estimate(4, 1, true));
-        r.keep(estimate(5, 1, true));
-        r.keep(estimate(6, 1, true));
+        r.keep(estimate(4, 1, true), 1);
+        r.keep(estimate(5, 1, true), 1);
+        r.keep(estimate(6, 1, true), 1);
         assert_eq!(r.newest_for(1, 5).unwrap().header.tick, 5);
         assert!(r.has(1, 6) && !r.has(1, 7) && !r.has(2, 6));
         // Duplicates, reordering and NaN are refused.
-        r.keep(estimate(6, 1, true));
-        r.keep(estimate(3, 1, true));
+        r.keep(estimate(6, 1, true), 1);
+        r.keep(estimate(3, 1, true), 1);
         let mut nan = estimate(7, 1, true);
         nan.eta2[0] = f64::NAN;
-        r.keep(nan);
-        assert_eq!(r.rejected(), 3);
+        r.keep(nan, 1);
+        // Another epoch than the current State's is refused too.
+        r.keep(estimate(8, 2, true), 1);
+        assert_eq!(r.rejected(), 4);
         // Capacity: the oldest goes.
-        r.keep(estimate(7, 1, true));
+        r.keep(estimate(7, 1, true), 1);
         assert!(r.newest_for(1, 4).is_none());
-        // Another epoch is kept apart.
-        r.keep(estimate(0, 2, true));
+        // After a plant restart the new epoch's estimates are kept.
+        r.keep(estimate(0, 2, true), 2);
         assert_eq!(r.newest_for(2, 10).unwrap().header.epoch, 2);
     }
 

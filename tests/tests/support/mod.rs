@@ -662,3 +662,416 @@ pub fn csv_rows(path: &Path) -> (String, Vec<Vec<String>>) {
         .collect();
     (header, rows)
 }
+
+// ---------------------------------------------------------------------------------------------
+// Additions for the fault-injection and bad-input suites (tests/tests/faults.rs, bad_input.rs).
+
+/// Flag bits of `ticks.csv` (`common/src/flags.rs`) the fault checks read.
+pub mod flag {
+    #[allow(unused_imports)]
+    pub use adrc_common::flags::{DEADLINE_MISSED, DEGRADED, FAILSAFE, TORQUE_HELD};
+}
+
+/// One data row of `ticks.csv`, typed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickRow {
+    /// Line number in the file (1-based; the header is line 1).
+    pub line: usize,
+    /// k.
+    pub tick: u64,
+    /// Which plant run the row belongs to: 0, then +1 each time the ticks start over (a
+    /// restarted plant begins a new epoch at tick 0).
+    pub segment: usize,
+    /// q(k).
+    pub q: [f64; 4],
+    /// ω(k).
+    pub w: [f64; 3],
+    /// q_d(k) (NaN without torque).
+    pub qd: [f64; 4],
+    /// q̃(k) (NaN without torque).
+    pub qe: [f64; 4],
+    /// Γ(k) commanded (NaN without torque).
+    pub torque: [f64; 3],
+    /// `state.flags | torque.flags`.
+    pub flags: u32,
+}
+
+impl TickRow {
+    /// `Torque(k)` reached the monitor (the controller columns are not NaN).
+    #[must_use]
+    pub fn has_torque(&self) -> bool {
+        self.torque.iter().all(|v| !v.is_nan())
+    }
+
+    /// |q̃_v|, NaN without torque.
+    #[must_use]
+    pub fn qv_norm(&self) -> f64 {
+        (self.qe[1] * self.qe[1] + self.qe[2] * self.qe[2] + self.qe[3] * self.qe[3]).sqrt()
+    }
+}
+
+/// |q̃_v| of every row, also of the rows without a torque (whose controller columns, q_d and q̃
+/// included, are NaN): there q_d is interpolated linearly (then normalised) between the nearest
+/// rows of the same plant run that have one — q_d turns at |ω_d| ≤ 0.18 rad/s, smoothly, so
+/// over a 300 ms outage the interpolation is off by far less than 1e-3 — and q̃ = q_d* ⊗ q (6).
+/// NaN where no row of the run has a q_d.
+#[must_use]
+pub fn attitude_errors(rows: &[TickRow]) -> Vec<f64> {
+    use adrc_common::attitude::{quat_from_array, quaternion_error};
+    let known = |r: &TickRow| r.qd.iter().all(|v| v.is_finite());
+    let mut out = vec![f64::NAN; rows.len()];
+    let mut prev: Option<usize> = None;
+    for i in 0..rows.len() {
+        let r = &rows[i];
+        if r.has_torque() && r.qe.iter().all(|v| v.is_finite()) {
+            out[i] = r.qv_norm();
+            prev = Some(i);
+            continue;
+        }
+        if prev.is_some_and(|p| rows[p].segment != r.segment) {
+            prev = None;
+        }
+        let next = rows[i..]
+            .iter()
+            .position(|n| n.segment == r.segment && known(n))
+            .map(|j| i + j);
+        let qd = match (prev, next) {
+            (Some(a), Some(b)) => {
+                let (ka, kb) = (rows[a].tick as f64, rows[b].tick as f64);
+                let w = if kb > ka {
+                    (r.tick as f64 - ka) / (kb - ka)
+                } else {
+                    0.0
+                };
+                let (qa, qb) = (quat_from_array(rows[a].qd), quat_from_array(rows[b].qd));
+                (qa * (1.0 - w) + qb * w).normalize()
+            }
+            (Some(a), None) => quat_from_array(rows[a].qd),
+            (None, Some(b)) => quat_from_array(rows[b].qd),
+            (None, None) => continue,
+        };
+        let e = quaternion_error(&qd, &quat_from_array(r.q).normalize());
+        out[i] = e.imag().norm();
+    }
+    out
+}
+
+/// Reads a `ticks.csv` and checks that it is well formed: exactly one header (the monitor's
+/// [`adrc_monitor::record::CSV_HEADER`]), every line complete (all 36 columns, each a number),
+/// ticks strictly increasing within a plant run, and a tick that goes back only to 0 (a new
+/// plant run). Panics naming the line otherwise.
+#[must_use]
+pub fn read_ticks(path: &Path) -> Vec<TickRow> {
+    let header = adrc_monitor::record::CSV_HEADER;
+    let columns = header.split(',').count();
+    let text =
+        fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    assert!(
+        text.ends_with('\n'),
+        "{}: the last line is incomplete (no newline)",
+        path.display()
+    );
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some(header),
+        "{}: first line is not the header",
+        path.display()
+    );
+    let col = |name: &str| header.split(',').position(|c| c == name).expect("column");
+    let (c_q0, c_w1, c_qd0, c_qe0, c_t1, c_flags) = (
+        col("q0"),
+        col("w1"),
+        col("qd0"),
+        col("qe0"),
+        col("torque1"),
+        col("flags"),
+    );
+    let mut rows: Vec<TickRow> = Vec::new();
+    for (i, l) in lines.enumerate() {
+        let line = i + 2;
+        let cells: Vec<&str> = l.split(',').collect();
+        assert_eq!(
+            cells.len(),
+            columns,
+            "{} line {line}: {} columns, expected {columns}: {l:?}",
+            path.display(),
+            cells.len()
+        );
+        assert_ne!(l, header, "{} line {line}: a second header", path.display());
+        let num = |c: usize| -> f64 {
+            cells[c].parse::<f64>().unwrap_or_else(|_| {
+                panic!(
+                    "{} line {line}: column {} is not a number: {:?}",
+                    path.display(),
+                    c + 1,
+                    cells[c]
+                )
+            })
+        };
+        for c in 1..columns {
+            let _ = num(c);
+        }
+        let tick: u64 = cells[0]
+            .parse()
+            .unwrap_or_else(|_| panic!("{} line {line}: bad tick {:?}", path.display(), cells[0]));
+        let flags: u32 = cells[c_flags]
+            .parse()
+            .unwrap_or_else(|_| panic!("{} line {line}: bad flags", path.display()));
+        let segment = match rows.last() {
+            None => 0,
+            Some(p) if tick > p.tick => p.segment,
+            Some(p) if tick == 0 => p.segment + 1,
+            Some(p) => panic!(
+                "{} line {line}: tick {tick} after tick {} (ticks must increase; only a new \
+                 plant run starts again at 0)",
+                path.display(),
+                p.tick
+            ),
+        };
+        let arr = |start: usize, n: usize| -> Vec<f64> { (start..start + n).map(num).collect() };
+        let q = arr(c_q0, 4);
+        let w = arr(c_w1, 3);
+        let qd = arr(c_qd0, 4);
+        let qe = arr(c_qe0, 4);
+        let torque = arr(c_t1, 3);
+        rows.push(TickRow {
+            line,
+            tick,
+            segment,
+            q: [q[0], q[1], q[2], q[3]],
+            w: [w[0], w[1], w[2]],
+            qd: [qd[0], qd[1], qd[2], qd[3]],
+            qe: [qe[0], qe[1], qe[2], qe[3]],
+            torque: [torque[0], torque[1], torque[2]],
+            flags,
+        });
+    }
+    rows
+}
+
+/// A small, seedable PRNG (xorshift64*): the fault times of the suite.
+#[derive(Debug, Clone)]
+pub struct XorShift(u64);
+
+impl XorShift {
+    /// A generator from `seed` (0 is mapped to a fixed non-zero state).
+    #[must_use]
+    pub fn new(seed: u64) -> XorShift {
+        XorShift(if seed == 0 {
+            0x9E37_79B9_7F4A_7C15
+        } else {
+            seed
+        })
+    }
+
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        let mut x = self.0;
+        x ^= x >> 12;
+        x ^= x << 25;
+        x ^= x >> 27;
+        self.0 = x;
+        x.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    /// Uniform in [lo, hi).
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+    }
+}
+
+/// FNV-1a of a string: derives a per-test stream from one suite seed.
+#[must_use]
+pub fn fnv1a(s: &str) -> u64 {
+    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// Loop processes of *other* runs on this machine (their `--prefix` is not `ours`), as
+/// `name --prefix P` strings, and any `adrc-bench` or `sim` process: on a 2-core VM a second
+/// loop disturbs every timing of ours, so the tests print them next to their measurements.
+#[must_use]
+pub fn other_loops_running(ours: &str) -> Vec<String> {
+    let mut found = Vec::new();
+    let Ok(entries) = fs::read_dir("/proc") else {
+        return found;
+    };
+    for e in entries.flatten() {
+        if !e
+            .file_name()
+            .to_string_lossy()
+            .bytes()
+            .all(|b| b.is_ascii_digit())
+        {
+            continue;
+        }
+        let Ok(cmdline) = fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = cmdline
+            .split(|&b| b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        let Some(exe) = args.first() else { continue };
+        let name = Path::new(exe)
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if name == "adrc-bench" || name == "sim" {
+            // Benchmarks and parameter sweeps of this workspace load the cores just as much.
+            found.push(name);
+            continue;
+        }
+        if !["plant", "controller", "observer", "monitor"].contains(&name.as_str()) {
+            continue;
+        }
+        let prefix = args
+            .iter()
+            .position(|a| a == "--prefix")
+            .and_then(|i| args.get(i + 1))
+            .cloned()
+            .unwrap_or_else(|| "adrc".to_string());
+        if prefix != ours {
+            found.push(format!("{name} --prefix {prefix}"));
+        }
+    }
+    found.sort();
+    found
+}
+
+/// [`serial`] across processes: holds the in-process lock and an exclusive `flock` on
+/// `target/test-runs/.machine.lock` until dropped, so that two test binaries (e.g. `faults` and
+/// `bad_input` started from two shells) never run their loops at the same time on the 2 vCPUs.
+#[derive(Debug)]
+pub struct MachineGuard {
+    _file: fs::File,
+    _serial: MutexGuard<'static, ()>,
+}
+
+/// Takes [`MachineGuard`]; waits (saying so once) while another test binary holds it.
+#[must_use]
+pub fn machine_serial() -> MachineGuard {
+    use std::os::fd::AsRawFd as _;
+    let serial = serial();
+    let path = workspace_dir().join("target/test-runs/.machine.lock");
+    if let Some(dir) = path.parent() {
+        let _ = fs::create_dir_all(dir);
+    }
+    let file = fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .unwrap_or_else(|e| panic!("cannot open {}: {e}", path.display()));
+    // SAFETY: flock(2) on a file descriptor we own; no memory is involved.
+    let free = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0;
+    if !free {
+        eprintln!(
+            "note: waiting for {} (another test binary is running its loops)",
+            path.display()
+        );
+        // SAFETY: as above; blocks until the other holder closes its descriptor.
+        let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX) };
+        assert_eq!(rc, 0, "flock {}: {}", path.display(), io_error());
+    }
+    MachineGuard {
+        _file: file,
+        _serial: serial,
+    }
+}
+
+fn io_error() -> std::io::Error {
+    std::io::Error::last_os_error()
+}
+
+/// Waits up to `max` for the loops of other runs (see [`other_loops_running`]) to end: the
+/// timing-sensitive fault tests measure nothing useful while another loop shares the 2 vCPUs.
+/// Returns the ones still running when it gives up (the caller notes them and proceeds).
+pub fn wait_for_other_loops(ours: &str, max: Duration) -> Vec<String> {
+    let deadline = Instant::now() + max;
+    loop {
+        let others = other_loops_running(ours);
+        if others.is_empty() || Instant::now() > deadline {
+            return others;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// The files (recursively, relative paths) below `dir`, except `logs/`: what a refused process
+/// may not leave behind.
+#[must_use]
+pub fn files_below(dir: &Path) -> Vec<PathBuf> {
+    fn walk(root: &Path, dir: &Path, out: &mut Vec<PathBuf>) {
+        let Ok(entries) = fs::read_dir(dir) else {
+            return;
+        };
+        for e in entries.flatten() {
+            let path = e.path();
+            let rel = path.strip_prefix(root).unwrap_or(&path).to_path_buf();
+            if rel == Path::new("logs") {
+                continue;
+            }
+            out.push(rel);
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                walk(root, &path, out);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out.sort();
+    out
+}
+
+impl Run {
+    /// Waits until `path` exists; fails the test if process `name` exits first or the timeout
+    /// expires. E.g. the monitor creates `ticks.csv` only once it subscribed to every stream.
+    pub fn wait_file(&mut self, name: &str, path: &Path, timeout: Duration) {
+        let deadline = Instant::now() + timeout;
+        while !path.exists() {
+            if !self.running(name) {
+                let s = self.procs[self.index(name)].status.expect("exited");
+                self.fail(&format!(
+                    "{name} exited ({}) before {} appeared",
+                    describe(s),
+                    path.display()
+                ));
+            }
+            if Instant::now() > deadline {
+                self.fail(&format!(
+                    "watchdog: {} did not appear within {timeout:?}",
+                    path.display()
+                ));
+            }
+            std::thread::sleep(POLL);
+        }
+    }
+
+    /// Waits until `name`'s stdout contains `needle` (a readiness line); fails the test if
+    /// `name` exits first or the timeout expires.
+    pub fn wait_stdout(&mut self, name: &str, needle: &str, timeout: Duration) -> String {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let out = self.stdout(name);
+            if out.contains(needle) {
+                return out;
+            }
+            if !self.running(name) {
+                let s = self.procs[self.index(name)].status.expect("exited");
+                self.fail(&format!(
+                    "{name} exited ({}) before printing {needle:?}",
+                    describe(s)
+                ));
+            }
+            if Instant::now() > deadline {
+                self.fail(&format!(
+                    "watchdog: {name} did not print {needle:?} within {timeout:?}"
+                ));
+            }
+            std::thread::sleep(POLL);
+        }
+    }
+}

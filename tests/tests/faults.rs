@@ -1,0 +1,973 @@
+//! Fault injection with the real binaries (issue 4, DESIGN §5): `scripts/launch.sh` runs the
+//! four processes in realtime under `--restart on-failure --restart-delay 0.1` and injects, at a
+//! random time T ∈ [1.5, 3.0) s after it spawned the plant (≈ tick 1000·T; the test places the
+//! fault on the plant's ticks exactly from the launcher's `faults.log` and the State time
+//! stamps),
+//! * a SIGKILL of each process (plant, controller, observer, monitor), which the launcher
+//!   restarts;
+//! * a SIGSTOP of each for 300 ms, then SIGCONT;
+//! * a SIGKILL of the controller and the observer at once.
+//!
+//! T comes from a seeded xorshift generator: the suite seed is printed by every test and is
+//! taken from `ADRC_FAULT_SEED` when set (decimal or 0x-hex), so a failing draw can be
+//! repeated; each test derives its own T from the seed and its name.
+//!
+//! Every test asserts, from `summary.json` and `ticks.csv`:
+//! * **bounds**: the launcher exited 0 (it exits 1 on any commanded or applied torque beyond Γ̄
+//!   of law (16), or a failed process); `torque_bound_violations == 0`,
+//!   `applied_torque_violations == 0`, and every commanded torque in `ticks.csv` is within Γ̄;
+//! * **the plant kept ticking**: `ticks.csv` is well formed (one header, every line complete,
+//!   ticks strictly increasing) and holds every tick 0..=N in order — except that a killed
+//!   monitor loses the rows it had not flushed plus its down time (one gap, then the restarted
+//!   monitor records to the end), and a killed plant starts a new run of the horizon at tick 0
+//!   (two runs, the second complete, `plant_restarts ≥ 1`, controller and observer answering
+//!   every tick of it);
+//! * **recovery**: the rows the fault disturbed (no torque, or flagged deadline-missed, held,
+//!   failsafe or degraded) form one episode starting at the fault's tick; from its end (fresh, warm torque
+//!   again: the "fresh tick") |q̃_v| returns below 1e-2 within [`RECOVERY_BOUND_TICKS`] and
+//!   stays below it until the end of the run (on rows without a torque q̃ is computed from q and
+//!   the interpolated q_d: an isolated deadline miss is no excursion). An excursion caused by a
+//!   later, separate loss episode that nobody injected (this VM stalls the plant for ms now and
+//!   then, see [`recovery`]) is printed and not counted, unless `ADRC_FAULT_STRICT=1`. A monitor
+//!   fault must not disturb the loop: no episode of 3 or more bad rows around it;
+//! * **the monitor recorded the loss and the recovery**: `summary.json`'s `faults` section
+//!   holds an episode of the faulted role with the loss and recovery ticks matching the data
+//!   (without a `faults` section, the flags and `timing.csv` are the evidence);
+//! * afterwards nothing of the run's prefix is left in `/dev/shm` (`Run::finish`).
+//!
+//! The scenario is the paper's with its disturbance pulses at half amplitude (3.5e-3 N·m): at
+//! full amplitude the 2.5 s and 5.0 s pulses alone take the nominal |q̃_v| to 9.3e-3 and 9.2e-3,
+//! within 8 % of the 1e-2 threshold, and a single late estimate during a pulse (seen in a run
+//! with no fault active at that time: 1.03e-2 at t = 5.2 s) would fail a recovery check for a
+//! reason that has nothing to do with the fault. At half amplitude the nominal peaks are about
+//! 4.6e-3.
+//!
+//! Each test prints a `measured:` line (fault tick, disturbed ticks, recovery ticks, misses,
+//! failsafe and degraded ticks, the monitor's episodes) for the report.
+
+mod support;
+
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use adrc_common::config::{Config, Mode};
+use serde_json::Value;
+use support::{
+    attitude_errors, bin_dir, csv_rows, describe, flag, fnv1a, machine_serial, read_json,
+    read_ticks, scenario, wait_for_other_loops, workspace_dir, Run, TickRow, XorShift,
+};
+
+/// Horizon of every run, s.
+const HORIZON_S: f64 = 6.0;
+/// The faults happen at T ∈ [FAULT_FROM_S, FAULT_TO_S).
+const FAULT_FROM_S: f64 = 1.5;
+const FAULT_TO_S: f64 = 3.0;
+/// SIGSTOP duration, s.
+const FREEZE_S: f64 = 0.3;
+/// The launcher's restart delay, s.
+const RESTART_DELAY_S: &str = "0.1";
+/// Watchdog of one launcher run (a killed plant runs the horizon twice).
+const RUN_TIMEOUT: Duration = Duration::from_secs(90);
+/// How long a test waits for the loops of other runs on this machine to end before it starts
+/// its own (then it proceeds and says so).
+const OTHERS_WAIT: Duration = Duration::from_secs(60);
+/// |q̃_v| the attitude error must return below and stay below.
+const QV_LIMIT: f64 = 1e-2;
+
+/// Ticks from the fresh tick (the first tick after the fault's episode: torque back, warm
+/// estimate, no hold or failsafe) until |q̃_v| < 1e-2 for good.
+///
+/// Justification. Once fresh torque and a warm estimate are back, the loop is the nominal
+/// closed loop again, started from wherever the vehicle tumbled to. Its worst case is the
+/// unwinding of law (16) from q̃₀ ≈ −1 (a 360° error: |q̃_v| is small there, but the equilibrium
+/// is unstable and the law turns the long way): in-process (`sim`, this scenario) from
+/// q̃ = (−0.99999, 0.003, 0.002, 0.002) at rest it takes 1123 ticks, from −0.9999999 1172;
+/// a 222.7° error (the paper's start) takes 447, 90°–120° with 15–20 rad/s of spin 325–477
+/// (braking 20 rad/s at Γ̄/J ≥ 232 rad/s² takes < 90 ticks). 1500 = 1172 plus ~30 % for the
+/// realtime jitter. Measured on this 2-vCPU VM with nothing else running (kill or freeze of the
+/// controller or the observer, or both, at 1.5–3 s; a frozen plant's catch-up): 235–524
+/// ticks; a restarted plant's new run settles like the scenario's start, at tick 448.
+const RECOVERY_BOUND_TICKS: u64 = 1500;
+
+/// Rows a killed and restarted monitor may lose (about a second, issue 4).
+const MAX_MONITOR_GAP_TICKS: u64 = 1000;
+/// Bad rows closer than this belong to one episode.
+const EPISODE_JOIN_TICKS: u64 = 200;
+/// Rows before this tick are the start-up transient (tick 0 has no estimate yet).
+const STARTUP_TICKS: u64 = 100;
+/// Where the fault's episode may start, relative to the tick at which the launcher injected the
+/// fault (from `faults.log`): the controller's last answer is at most a tick before; a killed
+/// observer shows once its last estimate is older than `max_estimate_age_ticks` (20), later on
+/// a loaded machine.
+const ONSET_EARLY_TICKS: u64 = 30;
+const ONSET_LATE_TICKS: u64 = 250;
+
+/// The suite seed: `ADRC_FAULT_SEED`, or the clock.
+fn suite_seed() -> u64 {
+    static SEED: OnceLock<u64> = OnceLock::new();
+    *SEED.get_or_init(|| match std::env::var("ADRC_FAULT_SEED") {
+        Ok(s) => {
+            let s = s.trim();
+            let parsed = match s.strip_prefix("0x") {
+                Some(hex) => u64::from_str_radix(hex, 16),
+                None => s.parse(),
+            };
+            parsed.unwrap_or_else(|_| panic!("ADRC_FAULT_SEED={s:?} is not a number"))
+        }
+        Err(_) => std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(1, |d| d.as_nanos() as u64),
+    })
+}
+
+/// T of the test `name`, s (ms resolution).
+fn fault_time(name: &str) -> f64 {
+    let mut rng = XorShift::new(suite_seed() ^ fnv1a(name));
+    (rng.uniform(FAULT_FROM_S, FAULT_TO_S) * 1000.0).floor() / 1000.0
+}
+
+/// The paper scenario, realtime, [`HORIZON_S`], pulses at half amplitude (see the module doc).
+fn fault_config() -> Config {
+    let mut c = scenario(HORIZON_S, Mode::Realtime);
+    c.disturbance.pulse_amplitude_nm *= 0.5;
+    c
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Action {
+    Kill,
+    Freeze,
+}
+
+impl Action {
+    fn name(self) -> &'static str {
+        match self {
+            Action::Kill => "kill",
+            Action::Freeze => "freeze",
+        }
+    }
+}
+
+/// A bad row: the fault shows in it.
+fn is_bad(r: &TickRow) -> bool {
+    let f = flag::DEADLINE_MISSED | flag::TORQUE_HELD | flag::FAILSAFE | flag::DEGRADED;
+    !r.has_torque() || r.flags & f != 0
+}
+
+/// Consecutive bad rows (closer than [`EPISODE_JOIN_TICKS`]) after the start-up transient.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Cluster {
+    first: u64,
+    last: u64,
+    bad_rows: u64,
+}
+
+fn clusters(rows: &[TickRow]) -> Vec<Cluster> {
+    let mut out: Vec<Cluster> = Vec::new();
+    for r in rows.iter().filter(|r| r.tick >= STARTUP_TICKS && is_bad(r)) {
+        match out.last_mut() {
+            Some(c) if r.tick <= c.last + EPISODE_JOIN_TICKS => {
+                c.last = r.tick;
+                c.bad_rows += 1;
+            }
+            _ => out.push(Cluster {
+                first: r.tick,
+                last: r.tick,
+                bad_rows: 1,
+            }),
+        }
+    }
+    out
+}
+
+/// An excursion of |q̃_v| above 1e-2 after the recovery, with the separate loss episode that
+/// caused it.
+#[derive(Debug, Clone, Copy)]
+struct Excursion {
+    first: u64,
+    last: u64,
+    peak: f64,
+    cause: Cluster,
+}
+
+/// Whether excursions caused by a later, separate episode fail the test
+/// (`ADRC_FAULT_STRICT=1`).
+fn strict() -> bool {
+    std::env::var("ADRC_FAULT_STRICT").is_ok_and(|v| v == "1")
+}
+
+/// The recovery: the first tick s ≥ `fresh` with |q̃_v| < 1e-2 (rows without a torque
+/// included, their q̃ from the interpolated q_d: [`attitude_errors`]) from which it stays below
+/// until the end of the run — except for excursions that a *separate* loss episode of `others`
+/// explains (it began after s, at the latest 5 ticks after the excursion did, and the
+/// excursion began during it or within 50 ticks of its end): those are returned, to be
+/// printed, and do not count against the recovery unless `strict`. On this VM such episodes
+/// happen without any injected fault: the plant wakes a few ms late, runs the missed ticks back
+/// to back, the observer falls more than its 16-torque queue behind, re-initialises and is
+/// not warm for 40 ticks; without the feedforward |q̃_v| leaves 1e-2 for ~300 ticks.
+fn recovery(
+    rows: &[TickRow],
+    fresh: u64,
+    others: &[Cluster],
+    strict: bool,
+) -> (Option<u64>, Vec<Excursion>) {
+    let qv = attitude_errors(rows);
+    let below = |e: f64| e < QV_LIMIT;
+    let mut settle: Option<u64> = None;
+    let mut excused: Vec<Excursion> = Vec::new();
+    let mut i = rows
+        .iter()
+        .position(|r| r.tick >= fresh)
+        .unwrap_or(rows.len());
+    while i < rows.len() {
+        if below(qv[i]) {
+            settle.get_or_insert(rows[i].tick);
+            i += 1;
+            continue;
+        }
+        let start = i;
+        let mut peak = 0.0_f64;
+        while i < rows.len() && !below(qv[i]) {
+            peak = peak.max(if qv[i].is_nan() { f64::INFINITY } else { qv[i] });
+            i += 1;
+        }
+        let (first, last) = (rows[start].tick, rows[i - 1].tick);
+        let cause = settle.filter(|_| !strict).and_then(|s| {
+            others
+                .iter()
+                .find(|c| c.first >= s && c.first <= first + 5 && first <= c.last + 50)
+                .copied()
+        });
+        match cause {
+            Some(cause) => excused.push(Excursion {
+                first,
+                last,
+                peak,
+                cause,
+            }),
+            None => {
+                settle = None;
+                excused.clear();
+            }
+        }
+    }
+    (settle, excused)
+}
+
+/// `tick_lateness_ns` of `timing.csv` per tick (of the last plant run in the file).
+fn lateness(out: &Path) -> Vec<(u64, u64)> {
+    let file = out.join("timing.csv");
+    let (header, rows) = csv_rows(&file);
+    let col = header
+        .split(',')
+        .position(|c| c == "tick_lateness_ns")
+        .unwrap_or_else(|| panic!("{} has no tick_lateness_ns: {header}", file.display()));
+    let mut v: Vec<(u64, u64)> = Vec::new();
+    for r in rows {
+        let (Some(t), Some(l)) = (r.first(), r.get(col)) else {
+            continue;
+        };
+        let (Ok(t), Ok(l)) = (t.parse::<u64>(), l.parse::<u64>()) else {
+            continue;
+        };
+        if v.last().is_some_and(|p| t <= p.0) {
+            v.clear(); // a new plant run: keep the last one
+        }
+        v.push((t, l));
+    }
+    v
+}
+
+/// The largest plant wake-up lateness within [from, to], (tick, ms).
+fn worst_lateness(late: &[(u64, u64)], from: u64, to: u64) -> Option<(u64, f64)> {
+    late.iter()
+        .filter(|(t, _)| (from..=to).contains(t))
+        .max_by_key(|(_, l)| *l)
+        .map(|&(t, l)| (t, l as f64 * 1e-6))
+}
+
+/// CLOCK_REALTIME − CLOCK_MONOTONIC now, ns (to place `faults.log`'s wall-clock stamps on the
+/// plant's CLOCK_MONOTONIC time line).
+fn realtime_minus_monotonic_ns() -> i128 {
+    let mono = adrc_ipc::clock::monotonic_ns() as i128;
+    let real = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i128);
+    real - mono
+}
+
+/// The plant's tick at which the launcher injected each fault: `(action, role, tick)` for the
+/// `kill`, `freeze` and `restart` lines of `faults.log` (`<date +%s.%N> <action> <role> …`),
+/// relative to the first State of the run (tick 0 of the first plant run in `timing.csv`).
+///
+/// The launcher sleeps T s from when it *spawned* the plant, which then waits for its
+/// subscribers before tick 0 (a few ms here, seconds on a loaded machine), so 1000·T is only
+/// an estimate of the fault's tick; the log and the State time stamps place it exactly.
+fn logged_fault_ticks(out: &Path, period_s: f64) -> Vec<(String, String, i64)> {
+    let (header, rows) = csv_rows(&out.join("timing.csv"));
+    let col = header
+        .split(',')
+        .position(|c| c == "state_publish_ns")
+        .expect("timing.csv has state_publish_ns");
+    let period_ns = (period_s * 1e9).round() as i128;
+    // The publish time of tick 0, from the first row (tick 0 unless the monitor missed it).
+    let Some(t0) = rows.first().and_then(|r| {
+        let tick = r.first()?.parse::<i128>().ok()?;
+        let publish = r.get(col)?.parse::<i128>().ok()?;
+        Some(publish - tick * period_ns)
+    }) else {
+        return Vec::new();
+    };
+    let offset = realtime_minus_monotonic_ns();
+    let log = std::fs::read_to_string(out.join("faults.log")).unwrap_or_default();
+    log.lines()
+        .filter_map(|l| {
+            let mut f = l.split_whitespace();
+            let stamp = f.next()?;
+            let (action, role) = (f.next()?.to_string(), f.next()?.to_string());
+            let (secs, frac) = stamp.split_once('.')?;
+            let frac = format!("{frac:0<9}");
+            let wall =
+                secs.parse::<i128>().ok()? * 1_000_000_000 + frac[..9].parse::<i128>().ok()?;
+            let tick = (wall - offset - t0).div_euclid(period_ns);
+            Some((action, role, i64::try_from(tick).ok()?))
+        })
+        .collect()
+}
+
+/// One episode of `summary.json`'s `faults.<role>.episodes`.
+#[derive(Debug, Clone, Copy)]
+struct Episode {
+    lost: u64,
+    recovered: Option<u64>,
+}
+
+fn episodes(faults: &Value, role: &str) -> Vec<Episode> {
+    faults
+        .get(role)
+        .and_then(|r| r.get("episodes"))
+        .and_then(Value::as_array)
+        .map(|eps| {
+            eps.iter()
+                .filter_map(|e| {
+                    Some(Episode {
+                        lost: e.get("lost_tick")?.as_u64()?,
+                        recovered: e.get("recovered_tick").and_then(Value::as_u64),
+                    })
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+fn restarts(faults: &Value, role: &str) -> u64 {
+    faults
+        .get(role)
+        .and_then(|r| r.get("restarts"))
+        .and_then(Value::as_u64)
+        .unwrap_or(0)
+}
+
+fn u64_of(summary: &Value, key: &str) -> u64 {
+    summary
+        .get(key)
+        .and_then(Value::as_u64)
+        .unwrap_or_else(|| panic!("summary.json has no integer `{key}`: {summary:#}"))
+}
+
+/// Runs `scripts/launch.sh` with `faults` to completion (exit 0 required) into `<run>/launch`.
+fn launch(run: &mut Run, config: &Path, faults: &[String]) -> PathBuf {
+    let out = run.path("launch");
+    run.watch_pid_dir(out.join("pids"));
+    let script = workspace_dir().join("scripts/launch.sh");
+    let mut args: Vec<OsString> = vec![
+        "--config".into(),
+        config.into(),
+        "--out".into(),
+        out.clone().into(),
+        "--prefix".into(),
+        run.prefix.clone().into(),
+        "--no-build".into(),
+        "--bin-dir".into(),
+        bin_dir().into(),
+        "--no-figures".into(),
+        "--restart".into(),
+        "on-failure".into(),
+        "--restart-delay".into(),
+        RESTART_DELAY_S.into(),
+    ];
+    for f in faults {
+        args.extend(["--fault".into(), f.into()]);
+    }
+    let status = run.run_tool("launch", &script, args, RUN_TIMEOUT);
+    if !status.success() {
+        run.fail(&format!(
+            "launch.sh {faults:?} exited {} (1: a process failed or a torque bound was \
+             violated)",
+            describe(status)
+        ));
+    }
+    out
+}
+
+/// One fault test: `action` on every role of `roles` at the test's T.
+fn fault_test(action: Action, roles: &[&str]) {
+    let _serial = machine_serial();
+    let name = format!("{}-{}", action.name(), roles.join("-"));
+    let seed = suite_seed();
+    let t = fault_time(&name);
+    eprintln!("fault seed {seed} (ADRC_FAULT_SEED={seed} repeats it): {name} at T = {t:.3} s");
+    let mut run = Run::new(&name);
+    let others = wait_for_other_loops(&run.prefix, OTHERS_WAIT);
+    if !others.is_empty() {
+        eprintln!("note: other loops share this machine's 2 vCPUs during the run: {others:?}");
+    }
+    let config = fault_config();
+    let config_path = run.write_config("config.toml", &config);
+    let specs: Vec<String> = roles
+        .iter()
+        .map(|r| match action {
+            Action::Kill => format!("kill:{r}@{t:.3}"),
+            Action::Freeze => format!("freeze:{r}@{t:.3}+{FREEZE_S}"),
+        })
+        .collect();
+    let out = launch(&mut run, &config_path, &specs);
+
+    let limit = config.vehicle.torque_limit_nm;
+    let n = config.scenario.horizon_ticks();
+    let estimated_tick = (t * 1000.0).round() as u64;
+    let logged = logged_fault_ticks(&out, config.scenario.period_s);
+    let fault_tick = logged
+        .iter()
+        .find(|(a, r, _)| a == action.name() && roles.contains(&r.as_str()))
+        .map(|&(_, _, k)| k)
+        .unwrap_or_else(|| {
+            panic!(
+                "faults.log has no {} of {roles:?}: {logged:?}",
+                action.name()
+            )
+        });
+    let fault_tick = u64::try_from(fault_tick).unwrap_or_else(|_| {
+        panic!("the launcher injected the {name} before the plant's first tick ({fault_tick})")
+    });
+    if fault_tick.abs_diff(estimated_tick) > 100 {
+        eprintln!(
+            "note: the launcher's T = {t:.3} s fell on tick {fault_tick}, not ≈{estimated_tick}: \
+             the plant started ticking {} ms after it was spawned",
+            estimated_tick as i64 - fault_tick as i64
+        );
+    }
+    let plant_killed = action == Action::Kill && roles.contains(&"plant");
+    let plant_frozen = action == Action::Freeze && roles.contains(&"plant");
+    let monitor_fault = roles.contains(&"monitor");
+    let monitor_killed = monitor_fault && action == Action::Kill;
+
+    // The launcher logged the fault (and, for a kill, the restart).
+    let log = std::fs::read_to_string(out.join("faults.log")).unwrap_or_default();
+    for r in roles {
+        assert!(
+            log.contains(&format!("{} {r} pid=", action.name())),
+            "faults.log does not record the {} of {r}:\n{log}",
+            action.name()
+        );
+        if action == Action::Kill {
+            assert!(
+                log.contains(&format!("restart {r} status=137")),
+                "faults.log does not record the restart of the killed {r}:\n{log}"
+            );
+            // pids/<role>.pid follows the restarted process.
+            let killed = log
+                .lines()
+                .find(|l| l.contains(&format!(" kill {r} pid=")))
+                .and_then(|l| l.rsplit("pid=").next())
+                .map(|p| p.trim().to_string());
+            let current = std::fs::read_to_string(out.join(format!("pids/{r}.pid")))
+                .unwrap_or_default()
+                .trim()
+                .to_string();
+            assert!(
+                !current.is_empty() && Some(&current) != killed.as_ref(),
+                "pids/{r}.pid holds {current:?}, the killed process was {killed:?}"
+            );
+        }
+    }
+
+    // Bounds: summary and every row.
+    let s_file = out.join("summary.json");
+    let summary = read_json(&s_file);
+    assert_eq!(
+        u64_of(&summary, "torque_bound_violations"),
+        0,
+        "law (16) commanded more than Γ̄: {summary:#}"
+    );
+    assert_eq!(
+        u64_of(&summary, "applied_torque_violations"),
+        0,
+        "the plant applied more than Γ̄: {summary:#}"
+    );
+    let rows = read_ticks(&out.join("ticks.csv"));
+    for r in rows.iter().filter(|r| r.has_torque()) {
+        for i in 0..3 {
+            assert!(
+                r.torque[i].abs() <= limit[i],
+                "ticks.csv line {}: commanded torque {:?} beyond ±{limit:?}",
+                r.line,
+                r.torque
+            );
+        }
+    }
+
+    // The plant kept ticking.
+    let segments = rows.last().map_or(0, |r| r.segment + 1);
+    let ticks_of = |seg: usize| -> Vec<u64> {
+        rows.iter()
+            .filter(|r| r.segment == seg)
+            .map(|r| r.tick)
+            .collect()
+    };
+    let all: Vec<u64> = (0..=n).collect();
+    let mut monitor_gap: Option<(u64, u64)> = None;
+    if plant_killed {
+        assert_eq!(
+            segments, 2,
+            "a killed plant restarts once with a new run from tick 0: {segments} runs in \
+             ticks.csv"
+        );
+        let first = ticks_of(0);
+        let k = *first.last().expect("rows before the kill");
+        assert_eq!(
+            first,
+            (0..=k).collect::<Vec<_>>(),
+            "the first plant run has gaps"
+        );
+        assert_eq!(
+            ticks_of(1),
+            all,
+            "the restarted plant's run must have every tick"
+        );
+        assert!(
+            u64_of(&summary, "plant_restarts") >= 1,
+            "plant_restarts: {summary:#}"
+        );
+    } else {
+        assert_eq!(
+            segments, 1,
+            "the plant restarted although it was not killed"
+        );
+        assert_eq!(
+            u64_of(&summary, "plant_restarts"),
+            0,
+            "plant_restarts: {summary:#}"
+        );
+        let ticks = ticks_of(0);
+        if monitor_killed {
+            assert_eq!(
+                ticks.first(),
+                Some(&0),
+                "ticks.csv does not start at tick 0"
+            );
+            assert_eq!(
+                ticks.last(),
+                Some(&n),
+                "the restarted monitor did not record to the end"
+            );
+            let gaps: Vec<(u64, u64)> = ticks
+                .windows(2)
+                .filter(|w| w[1] != w[0] + 1)
+                .map(|w| (w[0], w[1]))
+                .collect();
+            assert!(
+                gaps.len() <= 1,
+                "a killed monitor loses one stretch of rows, not several: gaps {gaps:?}"
+            );
+            monitor_gap = gaps.first().copied();
+            // What a killed monitor loses: the rows it had not flushed (it flushes at least
+            // every 0.25 s) and those of its down time (the 0.1 s restart delay and its
+            // start-up); the issue allows about a second.
+            if let Some((a, b)) = monitor_gap {
+                assert!(
+                    b - a - 1 <= MAX_MONITOR_GAP_TICKS,
+                    "the killed monitor lost ticks {}..={} ({} rows, more than \
+                     {MAX_MONITOR_GAP_TICKS})",
+                    a + 1,
+                    b - 1,
+                    b - a - 1
+                );
+            }
+        } else {
+            assert_eq!(
+                ticks, all,
+                "ticks.csv must hold every tick 0..={n} in order"
+            );
+        }
+    }
+
+    // Where the recovery is judged: the restarted plant's run, or the only one.
+    let judged: Vec<TickRow> = rows
+        .iter()
+        .filter(|r| r.segment + 1 == segments)
+        .copied()
+        .collect();
+    let found = clusters(&judged);
+    let late = lateness(&out);
+    let (fresh, fault_cluster): (u64, Option<Cluster>) = if plant_killed || monitor_fault {
+        (0, None)
+    } else {
+        let window = fault_tick.saturating_sub(ONSET_EARLY_TICKS)..=fault_tick + ONSET_LATE_TICKS;
+        let c = found.iter().find(|c| window.contains(&c.first)).copied();
+        if plant_frozen {
+            // A frozen plant publishes nothing; it shows as one late wake-up of FREEZE_S, then
+            // the missed ticks run back to back (the peers may fall behind in that burst).
+            let (resume, ms) = worst_lateness(
+                &late,
+                fault_tick.saturating_sub(ONSET_EARLY_TICKS),
+                fault_tick + ONSET_LATE_TICKS,
+            )
+            .unwrap_or((0, 0.0));
+            assert!(
+                ms >= 0.5 * FREEZE_S * 1e3,
+                "no plant wake-up near tick {fault_tick} was late by the {FREEZE_S} s freeze \
+                 (worst {ms:.1} ms at tick {resume})"
+            );
+            let c = c.filter(|c| c.first + EPISODE_JOIN_TICKS >= resume);
+            (c.map_or(resume, |c| c.last + 1).max(resume), c)
+        } else {
+            let Some(c) = c else {
+                panic!(
+                    "the {name} at tick ≈{fault_tick} left no trace in ticks.csv (no row without \
+                     torque, missed, held, failsafe or degraded within {window:?}); episodes \
+                     found: {found:?}"
+                );
+            };
+            (c.last + 1, Some(c))
+        }
+    };
+    let unrelated: Vec<Cluster> = found
+        .iter()
+        .filter(|c| Some(**c) != fault_cluster)
+        .copied()
+        .collect();
+    let (settle, excused) = recovery(&judged, fresh, &unrelated, strict());
+    let recovery = settle.map(|s| s.saturating_sub(fresh));
+
+    // The measurements, before the assertions that use them.
+    let faults = summary.get("faults");
+    let eps: Vec<String> = ["plant", "controller", "observer", "monitor"]
+        .iter()
+        .filter_map(|r| {
+            let e = faults.map(|f| episodes(f, r)).unwrap_or_default();
+            (!e.is_empty()).then(|| {
+                let list: Vec<String> = e
+                    .iter()
+                    .map(|e| {
+                        format!(
+                            "{}-{}",
+                            e.lost,
+                            e.recovered.map_or("none".to_string(), |k| k.to_string())
+                        )
+                    })
+                    .collect();
+                format!("{r}[{}]", list.join(","))
+            })
+        })
+        .collect();
+    eprintln!(
+        "measured: {name} T={t:.3}s fault_tick={fault_tick} disturbed={} fresh_tick={fresh} \
+         settle_tick={} recovery_ticks={} (bound {RECOVERY_BOUND_TICKS}) deadline_misses={} \
+         failsafe_ticks={} degraded_ticks={} ticks_without_torque={} lost_ticks={} \
+         plant_restarts={} rows={} monitor_gap={monitor_gap:?} episodes: {} {}{}",
+        fault_cluster.map_or("none".to_string(), |c| format!(
+            "{}..={} ({} bad rows)",
+            c.first, c.last, c.bad_rows
+        )),
+        settle.map_or("never".to_string(), |s| s.to_string()),
+        match recovery {
+            // The loop is not disturbed by a monitor fault: the settle tick is its start-up.
+            Some(_) if monitor_fault => "n/a".to_string(),
+            Some(r) => r.to_string(),
+            None => "-".to_string(),
+        },
+        u64_of(&summary, "deadline_misses"),
+        u64_of(&summary, "failsafe_ticks"),
+        u64_of(&summary, "degraded_ticks"),
+        u64_of(&summary, "ticks_without_torque"),
+        u64_of(&summary, "lost_ticks"),
+        u64_of(&summary, "plant_restarts"),
+        rows.len(),
+        if faults.is_none() {
+            "(no faults section)".to_string()
+        } else if eps.is_empty() {
+            "none".to_string()
+        } else {
+            eps.join(" ")
+        },
+        if unrelated.is_empty() {
+            String::new()
+        } else {
+            let why: Vec<String> = unrelated
+                .iter()
+                .map(|c| {
+                    let w = worst_lateness(&late, c.first.saturating_sub(60), c.last);
+                    format!(
+                        "{}..={} ({} bad rows; worst plant wake-up {} before/in it)",
+                        c.first,
+                        c.last,
+                        c.bad_rows,
+                        w.map_or("?".to_string(), |(k, ms)| format!(
+                            "{ms:.1} ms late at tick {k}"
+                        ))
+                    )
+                })
+                .collect();
+            format!("| other episodes (not injected): {}", why.join("; "))
+        },
+        if excused.is_empty() {
+            String::new()
+        } else {
+            let list: Vec<String> = excused
+                .iter()
+                .map(|x| {
+                    format!(
+                        "{}..={} (peak {:.3e}) after the episode at {}..={}",
+                        x.first, x.last, x.peak, x.cause.first, x.cause.last
+                    )
+                })
+                .collect();
+            format!(
+                " | |q̃_v| > {QV_LIMIT} again after the recovery, caused by a later episode \
+                 (not counted; ADRC_FAULT_STRICT=1 counts it): {}",
+                list.join("; ")
+            )
+        }
+    );
+
+    // Recovery.
+    if monitor_fault {
+        // "Nothing else notices": no episode of the loop (3 bad rows in a row are what the
+        // monitor itself calls a loss) from just before the fault to 2 s after it. Isolated
+        // single misses happen without any fault on this VM and are only printed above.
+        let window = fault_tick.saturating_sub(ONSET_EARLY_TICKS)..=fault_tick + 2000;
+        let noticed: Vec<Cluster> = found
+            .iter()
+            .filter(|c| c.bad_rows >= 3 && (window.contains(&c.first) || window.contains(&c.last)))
+            .copied()
+            .collect();
+        assert!(
+            noticed.is_empty(),
+            "a {name} must change nothing for the loop, yet it shows episodes {noticed:?} \
+             (worst plant wake-ups in them: {:?})",
+            noticed
+                .iter()
+                .map(|c| worst_lateness(&late, c.first.saturating_sub(60), c.last))
+                .collect::<Vec<_>>()
+        );
+    }
+    let Some(settle) = settle else {
+        panic!(
+            "after the {name}, |q̃_v| does not stay below {QV_LIMIT} until the end of the run \
+             (fresh tick {fresh}; other episodes: {unrelated:?})"
+        );
+    };
+    let recovery = settle.saturating_sub(fresh);
+    assert!(
+        recovery <= RECOVERY_BOUND_TICKS,
+        "after the {name}, |q̃_v| fell below {QV_LIMIT} for good only at tick {settle}, \
+         {recovery} ticks after fresh torque at tick {fresh} (bound {RECOVERY_BOUND_TICKS}); \
+         other episodes: {unrelated:?}"
+    );
+    assert!(
+        n.saturating_sub(settle) >= 500,
+        "settled at tick {settle}: too close to the end ({n}) for 'stays below' to mean much"
+    );
+    if plant_killed {
+        // Controller and observer resynced on the new epoch: a torque on every row, the
+        // feedforward from the first ticks on.
+        let degraded: Vec<u64> = judged
+            .iter()
+            .filter(|r| r.flags & flag::DEGRADED != 0)
+            .map(|r| r.tick)
+            .collect();
+        assert!(
+            judged.iter().all(TickRow::has_torque),
+            "rows of the restarted plant's run without torque"
+        );
+        assert!(
+            degraded.iter().all(|&k| k < 5),
+            "the restarted plant's run has degraded ticks {degraded:?} (the observer did not \
+             resync)"
+        );
+    }
+
+    // The monitor recorded the loss and the recovery.
+    match faults {
+        Some(f) => check_episodes(
+            f,
+            &name,
+            action,
+            roles,
+            &rows,
+            fault_cluster,
+            fresh,
+            monitor_gap,
+        ),
+        None => eprintln!(
+            "summary.json has no `faults` section: the loss and recovery were checked from the \
+             flags of ticks.csv and timing.csv only"
+        ),
+    }
+    run.finish();
+}
+
+/// The `faults` section agrees with the data.
+#[allow(clippy::too_many_arguments)]
+fn check_episodes(
+    faults: &Value,
+    name: &str,
+    action: Action,
+    roles: &[&str],
+    rows: &[TickRow],
+    cluster: Option<Cluster>,
+    fresh: u64,
+    monitor_gap: Option<(u64, u64)>,
+) {
+    if action == Action::Freeze && roles == ["monitor"] {
+        // A frozen monitor cannot see its own freeze; it must lose nothing and invent nothing.
+        for r in ["plant", "controller", "observer", "monitor"] {
+            let e = episodes(faults, r);
+            assert!(e.is_empty(), "a frozen monitor recorded {r} episodes {e:?}");
+        }
+        return;
+    }
+    for role in roles {
+        let eps = episodes(faults, role);
+        let restarts = restarts(faults, role);
+        let matching = |e: &Episode| -> bool {
+            match (*role, action) {
+                ("plant", Action::Kill) => {
+                    let last_old = rows
+                        .iter()
+                        .filter(|r| r.segment == 0)
+                        .map(|r| r.tick)
+                        .max()
+                        .unwrap_or(0);
+                    e.lost.abs_diff(last_old + 1) <= 5 && e.recovered == Some(0)
+                }
+                ("monitor", Action::Kill) => {
+                    let (a, b) = monitor_gap.unwrap_or((0, 0));
+                    e.lost == a + 1 && e.recovered == Some(b)
+                }
+                ("plant", Action::Freeze) => {
+                    e.lost.abs_diff(fresh) <= 400 && e.recovered.is_some_and(|k| k <= fresh + 5)
+                }
+                _ => {
+                    // Lost at the first bad row; when the data cannot tell (the observer while
+                    // the controller is gone too: no torque says whether the feedforward is
+                    // there), when the monitor's liveness reading (every 100 ms) finds the node
+                    // dead: up to ~150 ticks later.
+                    let c = cluster.expect("the fault's episode in the data");
+                    e.lost + 50 >= c.first
+                        && e.lost <= c.first + 150
+                        && e.recovered.is_some_and(|k| k > e.lost && k <= c.last + 51)
+                }
+            }
+        };
+        assert!(
+            eps.iter().any(matching),
+            "summary.json's faults.{role} does not record the {name} (loss and recovery) \
+             matching the data (episode in ticks.csv: {cluster:?}, fresh tick {fresh}, monitor \
+             gap {monitor_gap:?}): {eps:?}\n{faults:#}"
+        );
+        assert!(
+            restarts >= 1,
+            "faults.{role}.restarts = {restarts}: {faults:#}"
+        );
+    }
+}
+
+#[test]
+fn sigkill_of_the_controller_then_restart() {
+    fault_test(Action::Kill, &["controller"]);
+}
+
+#[test]
+fn sigkill_of_the_observer_then_restart() {
+    fault_test(Action::Kill, &["observer"]);
+}
+
+#[test]
+fn sigkill_of_the_plant_then_restart() {
+    fault_test(Action::Kill, &["plant"]);
+}
+
+#[test]
+fn sigkill_of_the_monitor_then_restart() {
+    fault_test(Action::Kill, &["monitor"]);
+}
+
+#[test]
+fn sigstop_of_the_controller_for_300_ms() {
+    fault_test(Action::Freeze, &["controller"]);
+}
+
+#[test]
+fn sigstop_of_the_observer_for_300_ms() {
+    fault_test(Action::Freeze, &["observer"]);
+}
+
+#[test]
+fn sigstop_of_the_plant_for_300_ms() {
+    fault_test(Action::Freeze, &["plant"]);
+}
+
+#[test]
+fn sigstop_of_the_monitor_for_300_ms() {
+    fault_test(Action::Freeze, &["monitor"]);
+}
+
+#[test]
+fn sigkill_of_controller_and_observer_at_once() {
+    fault_test(Action::Kill, &["controller", "observer"]);
+}
+
+/// The recovery rule on synthetic rows: an excursion that a later, separate episode explains is
+/// excused (unless strict); an unexplained one moves the recovery past it.
+#[test]
+fn recovery_rule_excuses_only_excursions_a_later_episode_explains() {
+    let row = |tick: u64, qv: f64, bad: bool| TickRow {
+        line: tick as usize + 2,
+        tick,
+        segment: 0,
+        q: [1.0, 0.0, 0.0, 0.0],
+        w: [0.0; 3],
+        qd: [1.0, 0.0, 0.0, 0.0],
+        qe: [(1.0 - qv * qv).sqrt(), qv, 0.0, 0.0],
+        torque: [0.0; 3],
+        flags: if bad { flag::DEGRADED } else { 0 },
+    };
+    // Fault episode 100..=199 (error 0.5), recovered below 1e-2 from 300; a separate episode
+    // 600..=640 drives the error to 0.05 over 610..=800.
+    let rows: Vec<TickRow> = (0..1200)
+        .map(|k| match k {
+            100..=199 => row(k, 0.5, true),
+            200..=299 => row(k, 0.05, false),
+            600..=640 => row(k, if k >= 610 { 0.05 } else { 1e-3 }, true),
+            641..=800 => row(k, 0.05, false),
+            _ => row(k, 1e-3, false),
+        })
+        .collect();
+    let found = clusters(&rows);
+    assert_eq!(found.len(), 2, "{found:?}");
+    let others = [found[1]];
+    let (settle, excused) = recovery(&rows, 200, &others, false);
+    assert_eq!(settle, Some(300));
+    assert_eq!(excused.len(), 1);
+    assert_eq!((excused[0].first, excused[0].last), (610, 800));
+    let (settle, excused) = recovery(&rows, 200, &others, true);
+    assert_eq!(settle, Some(801));
+    assert!(excused.is_empty());
+    // Without the explaining episode the excursion counts.
+    let (settle, _) = recovery(&rows, 200, &[], false);
+    assert_eq!(settle, Some(801));
+}
