@@ -15,8 +15,8 @@ use clap::Parser;
 
 /// Waits are cut into slices this long so that SIGINT/SIGTERM is noticed while idle.
 const SLICE_NS: u64 = 50_000_000;
-/// Torques queued: the ESO integrates every tick, so it reads them all, in order.
-const TORQUE_QUEUE: usize = 16;
+/// Torques queued at least: the ESO integrates every tick, so it reads them all, in order.
+const MIN_TORQUE_QUEUE: usize = 64;
 
 fn main() -> ExitCode {
     exit_code("observer", run(&Args::parse()))
@@ -27,9 +27,12 @@ fn run(args: &Args) -> Result<()> {
     let rt = &config.runtime;
     warn_all("observer", &sched::apply(&rt.observer));
     let node = LoopNode::new(&args.common.prefix, Role::Observer, &config)?;
+    // Deeper than a hold: after a stall the plant catches up on missed ticks back to back, and
+    // an overflow here would throw the ESO's estimate away (it re-initialises on a gap).
+    let torque_queue = MIN_TORQUE_QUEUE.max(2 * rt.hold_ticks as usize);
     let torques = node.inbox::<Torque>(
         Stream::Torque,
-        TORQUE_QUEUE,
+        torque_queue,
         rt.observer.wait.needs_notification(),
     )?;
     let estimates =
