@@ -352,25 +352,36 @@ impl LoopNode {
 /// run has exited; live nodes are left alone. Returns the number of dead nodes cleaned.
 pub fn cleanup_run(prefix: &str) -> Result<usize, IpcError> {
     let cfg = iceoryx_config(prefix)?;
-    let mut cleaned = 0;
     let mut alive = 0;
-    Node::<ipc::Service>::list(&cfg, |state| {
-        match state {
-            NodeState::Dead(view) => {
-                cleaned += usize::from(view.try_remove_stale_resources().is_ok())
-            }
-            NodeState::Alive(_) => alive += 1,
-            _ => {}
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| iox("listing nodes", e))?;
+    let cleaned = sweep_nodes(&cfg, |_| alive += 1)?;
     if alive == 0 {
         // SAFETY: no live node of this prefix uses the segment any more (checked just above); it
         // only counts nodes and is recreated by the next node of the prefix.
         unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&cfg) }
             .map_err(|e| iox("removing the management segment", e))?;
     }
+    Ok(cleaned)
+}
+
+/// Lists the nodes of a run: calls `on_alive` with each live node's name, removes the
+/// resources of dead ones; returns how many dead nodes were cleaned.
+fn sweep_nodes(
+    cfg: &iceoryx2::config::Config,
+    mut on_alive: impl FnMut(Option<&str>),
+) -> Result<usize, IpcError> {
+    use iceoryx2::node::NodeView;
+    let mut cleaned = 0;
+    Node::<ipc::Service>::list(cfg, |state| {
+        match state {
+            NodeState::Alive(view) => on_alive(view.details().as_ref().map(|d| d.name().as_str())),
+            NodeState::Dead(view) => {
+                cleaned += usize::from(view.try_remove_stale_resources().is_ok());
+            }
+            _ => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| iox("listing nodes", e))?;
     Ok(cleaned)
 }
 
@@ -391,28 +402,13 @@ pub struct Liveness {
 pub fn liveness(prefix: &str) -> Result<Liveness, IpcError> {
     let cfg = iceoryx_config(prefix)?;
     let mut l = Liveness::default();
-    Node::<ipc::Service>::list(&cfg, |state| {
-        match state {
-            NodeState::Alive(view) => {
-                use iceoryx2::node::NodeView;
-                if let Some(d) = view.details() {
-                    match d.name().as_str() {
-                        "plant" => l.plant = true,
-                        "controller" => l.controller = true,
-                        "observer" => l.observer = true,
-                        "monitor" => l.monitor = true,
-                        _ => {}
-                    }
-                }
-            }
-            NodeState::Dead(view) => {
-                let _ = view.try_remove_stale_resources();
-            }
-            _ => {}
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| iox("listing nodes", e))?;
+    sweep_nodes(&cfg, |name| match name {
+        Some("plant") => l.plant = true,
+        Some("controller") => l.controller = true,
+        Some("observer") => l.observer = true,
+        Some("monitor") => l.monitor = true,
+        _ => {}
+    })?;
     Ok(l)
 }
 

@@ -55,8 +55,8 @@ use std::time::Duration;
 use adrc_common::config::{Config, Mode};
 use serde_json::Value;
 use support::{
-    attitude_errors, bin_dir, csv_rows, describe, flag, fnv1a, machine_serial, read_json,
-    read_ticks, scenario, wait_for_other_loops, workspace_dir, Run, TickRow, XorShift,
+    attitude_errors, csv_rows, flag, fnv1a, machine_serial, read_json, read_ticks, scenario,
+    wait_for_other_loops, Run, TickRow, XorShift,
 };
 
 /// Horizon of every run, s.
@@ -379,37 +379,17 @@ fn u64_of(summary: &Value, key: &str) -> u64 {
 
 /// Runs `scripts/launch.sh` with `faults` to completion (exit 0 required) into `<run>/launch`.
 fn launch(run: &mut Run, config: &Path, faults: &[String]) -> PathBuf {
-    let out = run.path("launch");
-    run.watch_pid_dir(out.join("pids"));
-    let script = workspace_dir().join("scripts/launch.sh");
-    let mut args: Vec<OsString> = vec![
-        "--config".into(),
-        config.into(),
-        "--out".into(),
-        out.clone().into(),
-        "--prefix".into(),
-        run.prefix.clone().into(),
-        "--no-build".into(),
-        "--bin-dir".into(),
-        bin_dir().into(),
-        "--no-figures".into(),
+    let mut extra: Vec<OsString> = vec![
         "--restart".into(),
         "on-failure".into(),
         "--restart-delay".into(),
         RESTART_DELAY_S.into(),
     ];
     for f in faults {
-        args.extend(["--fault".into(), f.into()]);
+        extra.extend(["--fault".into(), f.into()]);
     }
-    let status = run.run_tool("launch", &script, args, RUN_TIMEOUT);
-    if !status.success() {
-        run.fail(&format!(
-            "launch.sh {faults:?} exited {} (1: a process failed or a torque bound was \
-             violated)",
-            describe(status)
-        ));
-    }
-    out
+    let what = format!("launch.sh {faults:?} (1: a process failed or a torque bound was violated)");
+    run.launch(config, extra, RUN_TIMEOUT, &what)
 }
 
 /// One fault test: `action` on every role of `roles` at the test's T.

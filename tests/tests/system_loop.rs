@@ -20,8 +20,8 @@ use std::time::Duration;
 use adrc_common::config::{Law, Mode};
 use serde_json::Value;
 use support::{
-    assert_same_bytes, bin, bin_dir, csv_rows, describe, finish_loop, leftover_files, read_json,
-    scenario, serial, start_loop, start_peers, start_plant, workspace_dir, Run,
+    assert_same_bytes, bin, csv_rows, describe, finish_loop, leftover_files, read_json, scenario,
+    serial, start_loop, start_peers, start_plant, Run,
 };
 
 /// Watchdog of one loop run (lockstep: ~1 s; realtime: the horizon plus startup).
@@ -353,28 +353,8 @@ fn launcher_runs(tag: &str, mode: Mode) {
     let _serial = serial();
     let mut run = Run::new(tag);
     let config = run.write_config("config.toml", &scenario(2.0, mode));
-    let out = run.path("launch");
-    run.watch_pid_dir(out.join("pids"));
-    let script = workspace_dir().join("scripts/launch.sh");
-    assert!(script.is_file(), "{} is missing", script.display());
-    let args: Vec<OsString> = vec![
-        "--mode".into(),
-        support::mode_arg(mode).into(),
-        "--config".into(),
-        config.into(),
-        "--out".into(),
-        out.clone().into(),
-        "--prefix".into(),
-        run.prefix.clone().into(),
-        "--no-build".into(),
-        "--bin-dir".into(),
-        bin_dir().into(),
-        "--no-figures".into(),
-    ];
-    let status = run.run_tool("launch", &script, args, RUN_TIMEOUT);
-    if !status.success() {
-        run.fail(&format!("launch.sh failed: {}", describe(status)));
-    }
+    let extra: Vec<OsString> = vec!["--mode".into(), support::mode_arg(mode).into()];
+    let out = run.launch(&config, extra, RUN_TIMEOUT, "launch.sh");
     for name in ["plant", "controller", "observer", "monitor"] {
         let pid: PathBuf = out.join("pids").join(format!("{name}.pid"));
         let text =

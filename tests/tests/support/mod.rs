@@ -469,6 +469,40 @@ impl Run {
         self.wait(name, timeout)
     }
 
+    /// Runs `scripts/launch.sh` on this run's prefix with the release binaries (`--no-build
+    /// --bin-dir … --no-figures`), `config` and the `extra` options, into `<run>/launch`, and
+    /// fails the test with `what` unless it exits 0. Returns the run directory.
+    pub fn launch(
+        &mut self,
+        config: &Path,
+        extra: Vec<OsString>,
+        timeout: Duration,
+        what: &str,
+    ) -> PathBuf {
+        let out = self.path("launch");
+        self.watch_pid_dir(out.join("pids"));
+        let script = workspace_dir().join("scripts/launch.sh");
+        assert!(script.is_file(), "{} is missing", script.display());
+        let mut args: Vec<OsString> = vec![
+            "--config".into(),
+            config.into(),
+            "--out".into(),
+            out.clone().into(),
+            "--prefix".into(),
+            self.prefix.clone().into(),
+            "--no-build".into(),
+            "--bin-dir".into(),
+            bin_dir().into(),
+            "--no-figures".into(),
+        ];
+        args.extend(extra);
+        let status = self.run_tool("launch", &script, args, timeout);
+        if !status.success() {
+            self.fail(&format!("{what} exited {}", describe(status)));
+        }
+        out
+    }
+
     /// Runs `sim --config <config> --law <law> --out <out> --no-figures`, which must succeed.
     pub fn sim_reference(&mut self, name: &str, config: &Path, law: Law, out: &Path) {
         let sim = bin("sim");
