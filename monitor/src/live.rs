@@ -467,6 +467,18 @@ pub fn record_without_torque(config: &Config, state: &State) -> TickRecord {
     }
 }
 
+/// The samples of one drain of the three queues, in the order they were read (see
+/// [`Recorder::on_drain`]); kept between drains to reuse its buffers.
+#[derive(Debug, Clone, Default)]
+pub struct Drain {
+    /// States read.
+    pub states: Vec<State>,
+    /// Torques read.
+    pub torques: Vec<Torque>,
+    /// Estimates read.
+    pub estimates: Vec<Estimate>,
+}
+
 /// Joins the three streams into rows, checks them and accumulates the run's summary.
 #[derive(Debug, Clone)]
 pub struct Recorder {
@@ -654,6 +666,39 @@ impl Recorder {
             self.estimates.pop_first();
         }
         verdict
+    }
+
+    /// Takes one complete drain of the three queues: each stream's samples in (epoch, tick)
+    /// order, States first, then Torques, then Estimates (see the module doc), and empties
+    /// `drain` for the next one.
+    ///
+    /// iceoryx2 keeps the order of samples per publisher only: with a second publisher on a
+    /// stream (a test's injector, or a restarted process whose predecessor's samples are still
+    /// queued) the second one's samples can be read ahead of the first one's queued ones. The
+    /// gate judges each stream in tick order, so judged in arrival order a copy of tick k read
+    /// first would reject the real k − 1 as out of order. Ordering the drain first makes the
+    /// verdicts independent of how the publishers interleave; within a drain everything the
+    /// loop published earlier is already there.
+    pub fn on_drain(&mut self, drain: &mut Drain) {
+        // Stable: of two samples of one (epoch, tick) the first read is judged first.
+        drain
+            .states
+            .sort_by_key(|s| (s.header.epoch, s.header.tick));
+        drain
+            .torques
+            .sort_by_key(|t| (t.header.epoch, t.header.tick));
+        drain
+            .estimates
+            .sort_by_key(|e| (e.header.epoch, e.header.tick));
+        for s in drain.states.drain(..) {
+            self.on_state(s);
+        }
+        for t in drain.torques.drain(..) {
+            self.on_torque(t);
+        }
+        for e in drain.estimates.drain(..) {
+            self.on_estimate(e);
+        }
     }
 
     /// Writes every row that is complete (call after each drain of the three queues) and
@@ -1049,6 +1094,38 @@ mod tests {
         assert_eq!(s.unmatched_torques, Some(0));
         assert_eq!(s.rejected_samples, 0);
         assert_eq!(s, a.summary());
+    }
+
+    #[test]
+    fn a_second_publisher_read_first_does_not_cost_real_samples() {
+        // A drain as iceoryx2 may deliver it: another publisher's copies of ticks 3 and 5
+        // ahead of the real publisher's queued 2..=5.
+        let c = Config::default();
+        let mut r = Recorder::new(&c);
+        let mut d = Drain::default();
+        let mut rows = Vec::new();
+        for k in 0..2 {
+            d.states.push(state(EPOCH, k));
+            d.torques.push(torque(EPOCH, k));
+        }
+        r.on_drain(&mut d);
+        rows.extend(r.poll());
+        d.states.extend([state(EPOCH, 3), state(EPOCH, 5)]);
+        d.torques.extend([torque(EPOCH, 3), torque(EPOCH, 5)]);
+        for k in 2..6 {
+            d.states.push(state(EPOCH, k));
+            d.torques.push(torque(EPOCH, k));
+        }
+        r.on_drain(&mut d);
+        assert!(d.states.is_empty() && d.torques.is_empty() && d.estimates.is_empty());
+        rows.extend(r.poll());
+        rows.extend(r.finish());
+        assert_eq!(ticks(&rows), (0..6).collect::<Vec<_>>());
+        assert!(rows.iter().all(|row| row.has_torque));
+        let s = r.summary();
+        assert_eq!(s.rejected_samples, 4, "the two copies on each stream");
+        assert_eq!(s.lost_ticks, Some(0));
+        assert_eq!(s.ticks_without_torque, Some(0));
     }
 
     #[test]

@@ -17,7 +17,7 @@ use adrc_ipc::clock::monotonic_ns;
 use adrc_ipc::service::{liveness, Liveness, Progress, Stream};
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
-use adrc_monitor::live::{last_row, report, status_line, Recorder, RunLogs};
+use adrc_monitor::live::{last_row, report, status_line, Drain, Recorder, RunLogs};
 use adrc_monitor::output::{self, TICKS_FILE};
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -74,6 +74,7 @@ fn run(args: &Args) -> Result<()> {
     let mut alive = Err("not read yet".to_string());
     let mut rows_at_status = 0;
     let mut grace = 0;
+    let mut batch = Drain::default();
     let outcome = loop {
         if node.termination_requested() {
             eprintln!("monitor: stopping on request");
@@ -81,20 +82,15 @@ fn run(args: &Args) -> Result<()> {
         }
         // State, then Torque, then Estimate: what a row needs is in hand when it is decided.
         let drained = (|| -> Result<(), adrc_ipc::IpcError> {
-            states.drain(|s| {
-                rec.on_state(s);
-            })?;
-            torques.drain(|t| {
-                rec.on_torque(t);
-            })?;
-            estimates.drain(|e| {
-                rec.on_estimate(e);
-            })?;
+            states.drain(|s| batch.states.push(s))?;
+            torques.drain(|t| batch.torques.push(t))?;
+            estimates.drain(|e| batch.estimates.push(e))?;
             Ok(())
         })();
         if let Err(e) = drained {
             break Err(anyhow::Error::new(e).context("receiving samples"));
         }
+        rec.on_drain(&mut batch);
         rec.faults_mut().check_silence(monotonic_ns());
         if last_liveness.is_none_or(|t| t.elapsed() >= LIVENESS_INTERVAL) {
             last_liveness = Some(Instant::now());

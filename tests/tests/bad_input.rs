@@ -261,10 +261,6 @@ fn future_epoch_states_are_rejected() {
 }
 
 #[test]
-#[ignore = "known bug, open: iceoryx2 0.10 does not keep order across two publishers of one \
-service, so an injected duplicate can be read before the real publisher's queued samples and the \
-monitor's gate then rejects those real samples as out of order (monitor/src/live.rs); fix by \
-admitting per publisher id"]
 fn duplicate_states_are_rejected() {
     injected_samples_are_rejected_and_counted("state", "duplicate");
 }
@@ -290,10 +286,6 @@ fn future_epoch_torques_are_rejected() {
 }
 
 #[test]
-#[ignore = "known bug, open: iceoryx2 0.10 does not keep order across two publishers of one \
-service, so an injected duplicate can be read before the real publisher's queued samples and the \
-monitor's gate then rejects those real samples as out of order (monitor/src/live.rs); fix by \
-admitting per publisher id"]
 fn duplicate_torques_are_rejected() {
     injected_samples_are_rejected_and_counted("torque", "duplicate");
 }
