@@ -377,6 +377,10 @@ pub struct RuntimeConfig {
     pub hold_ticks: u64,
     /// Realtime: the plant sleeps until this long before a tick and spins the rest, µs.
     pub spin_margin_us: u64,
+    /// Realtime: a plant more than this many periods behind its schedule (it was stopped or
+    /// descheduled) starts the late tick now and keeps the period from there, rather than
+    /// running every missed tick back to back; the tick is flagged `SCHEDULE_SLIPPED`.
+    pub catch_up_ticks: u64,
     /// How long the plant waits at start for the other processes to connect, s.
     pub startup_timeout_s: f64,
     /// Depth of the monitor's queues, samples: in realtime the monitor may fall this far behind
@@ -404,6 +408,7 @@ impl Default for RuntimeConfig {
             deadline_fraction: 0.5,
             hold_ticks: 20,
             spin_margin_us: 100,
+            catch_up_ticks: 10,
             startup_timeout_s: 10.0,
             monitor_buffer_ticks: 4096,
             monitor_poll_ms: 2,
@@ -620,6 +625,12 @@ impl Config {
             return Err(invalid(
                 "runtime.monitor_buffer_ticks",
                 format!("must be at least 16 (got {})", rt.monitor_buffer_ticks),
+            ));
+        }
+        if rt.catch_up_ticks == 0 {
+            return Err(invalid(
+                "runtime.catch_up_ticks",
+                "must be at least 1 (got 0): with 0 every wake-up late by a microsecond would re-anchor the schedule",
             ));
         }
         if rt.monitor_poll_ms == 0 {
@@ -859,6 +870,11 @@ mod tests {
         );
         let e = err_of("[runtime.controller]\nwait = \"sleepy\"\n");
         assert!(e.contains("unknown variant `sleepy`"), "{e}");
+        let e = err_of("[runtime]\ncatch_up_ticks = 0\n");
+        assert!(
+            e.contains("`runtime.catch_up_ticks` must be at least 1"),
+            "{e}"
+        );
         let e = err_of("[runtime]\nspin_margin_us = 1000\n");
         assert!(
             e.contains("`runtime.spin_margin_us` must be shorter"),

@@ -26,6 +26,9 @@ pub const ACTUATOR_CLIPPED: u32 = 1 << 9;
 
 /// State: the last tick of the run; nothing follows in this epoch.
 pub const END_OF_RUN: u32 = 1 << 10;
+/// State: the plant was more than `catch_up_ticks` periods behind its schedule at this tick
+/// and re-anchored it here (its simulated time now lags the wall clock by the slip).
+pub const SCHEDULE_SLIPPED: u32 = 1 << 11;
 
 /// The saturation bit of axis `i` (0-based).
 #[must_use]

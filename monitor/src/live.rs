@@ -347,14 +347,15 @@ pub fn report(s: &Summary) -> String {
     out += &format!("  loop latency    {}\n", percentiles(s.latency_ns));
     out += &format!(
         "  deadline misses {}, failsafe ticks {}, degraded ticks {}, without torque {}, \
-         lost {}, rejected {}, plant restarts {}\n",
+         lost {}, rejected {}, plant restarts {}, schedule slips {}\n",
         s.deadline_misses,
         s.failsafe_ticks,
         s.degraded_ticks,
         opt(s.ticks_without_torque),
         opt(s.lost_ticks),
         s.rejected_samples,
-        opt(s.plant_restarts)
+        opt(s.plant_restarts),
+        opt(s.schedule_slips)
     );
     if let Some(r) = s.tick_rate_hz {
         out += &format!("  tick rate       {r:.0} /s\n");
@@ -806,6 +807,7 @@ impl Recorder {
         s.lost_ticks = Some(self.lost_ticks);
         s.applied_torque_violations = Some(self.summary.applied_torque_violations());
         s.plant_restarts = Some(self.plant_restarts);
+        s.schedule_slips = Some(self.summary.schedule_slips());
         s.unmatched_torques = Some(self.unmatched_torques);
         s.tick_rate_hz = self.first_state_ns.and_then(|first| {
             let dt_s = self.last_state_ns.saturating_sub(first) as f64 * 1e-9;

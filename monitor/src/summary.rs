@@ -74,6 +74,10 @@ pub struct Summary {
     /// Times the plant restarted (a new epoch) during the recording.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub plant_restarts: Option<u64>,
+    /// Ticks at which the plant, more than `catch_up_ticks` periods behind (stopped or
+    /// descheduled), re-anchored its schedule instead of replaying the missed ticks.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub schedule_slips: Option<u64>,
     /// Torques that had no row to join (their State was lost, or their row had already been
     /// written without torque); their bound is still checked.
     #[serde(skip_serializing_if = "Option::is_none", default)]
@@ -154,6 +158,7 @@ pub struct SummaryBuilder {
     degraded_ticks: u64,
     ticks_without_torque: u64,
     applied_torque_violations: u64,
+    schedule_slips: u64,
     /// Samples rejected anywhere in the loop; the shells add theirs.
     pub rejected_samples: u64,
 }
@@ -188,6 +193,7 @@ impl SummaryBuilder {
             degraded_ticks: 0,
             ticks_without_torque: 0,
             applied_torque_violations: 0,
+            schedule_slips: 0,
             rejected_samples: 0,
         }
     }
@@ -255,7 +261,14 @@ impl SummaryBuilder {
         self.applied_torque_violations
     }
 
+    /// Ticks flagged `SCHEDULE_SLIPPED` so far.
+    #[must_use]
+    pub fn schedule_slips(&self) -> u64 {
+        self.schedule_slips
+    }
+
     fn count_flags(&mut self, f: u32) {
+        self.schedule_slips += u64::from(f & flags::SCHEDULE_SLIPPED != 0);
         self.deadline_misses += u64::from(f & flags::DEADLINE_MISSED != 0);
         self.failsafe_ticks += u64::from(f & flags::FAILSAFE != 0);
         self.degraded_ticks += u64::from(f & flags::DEGRADED != 0);
@@ -285,6 +298,7 @@ impl SummaryBuilder {
             lost_ticks: None,
             applied_torque_violations: None,
             plant_restarts: None,
+            schedule_slips: None,
             unmatched_torques: None,
             tick_rate_hz: None,
             rejected_by: None,

@@ -14,6 +14,7 @@ use adrc_ipc::service::{Progress, Stream};
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
 use adrc_plant::actuation::TorqueHold;
+use adrc_plant::schedule::Schedule;
 use adrc_plant::Plant;
 use anyhow::{bail, Result};
 use clap::Parser;
@@ -74,15 +75,15 @@ fn run(args: &Args) -> Result<()> {
     let mut rejected: u64 = 0;
     let mut prev_latency_ns = 0;
     let mut monitor_tick: Option<u64> = None;
-    let t0 = monotonic_ns() + period_ns;
+    let mut schedule = Schedule::new(monotonic_ns() + period_ns, period_ns, rt.catch_up_ticks);
 
     for k in 0..=last_tick {
         if node.termination_requested() {
             eprintln!("plant: stopping at tick {k} on request");
             return Ok(());
         }
-        let scheduled = t0 + k * period_ns;
         let mut lateness_ns = 0;
+        let mut slipped = false;
         if lockstep {
             // Flow control: never run further ahead of the monitor than its queues hold.
             while k > window && monitor_tick.is_none_or(|m| k - m > window) {
@@ -99,7 +100,20 @@ fn run(args: &Args) -> Result<()> {
                 }
             })?;
         } else {
-            lateness_ns = sleep_then_spin_until_ns(scheduled, margin_ns) - scheduled;
+            let slot = schedule.slot(k, monotonic_ns());
+            lateness_ns = sleep_then_spin_until_ns(slot.due_ns, margin_ns) - slot.due_ns;
+            if let Some(behind_ns) = slot.slipped_ns {
+                slipped = true;
+                lateness_ns += behind_ns;
+                eprintln!(
+                    "plant: warning: tick {k} was {:.1} ms behind schedule (more than \
+                     catch_up_ticks = {}); started it now and kept the period from here \
+                     (slip {} of this run)",
+                    behind_ns as f64 * 1e-6,
+                    rt.catch_up_ticks,
+                    schedule.slips()
+                );
+            }
         }
 
         let mut state = plant.state();
@@ -107,6 +121,9 @@ fn run(args: &Args) -> Result<()> {
         state.header.rejected_samples = rejected as u32;
         state.prev_loop_latency_ns = prev_latency_ns;
         state.tick_lateness_ns = lateness_ns;
+        if slipped {
+            state.header.flags |= flags::SCHEDULE_SLIPPED;
+        }
         if k == last_tick {
             state.header.flags |= flags::END_OF_RUN;
         }

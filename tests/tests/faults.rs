@@ -87,7 +87,7 @@ const QV_LIMIT: f64 = 1e-2;
 /// a 222.7° error (the paper's start) takes 447, 90°–120° with 15–20 rad/s of spin 325–477
 /// (braking 20 rad/s at Γ̄/J ≥ 232 rad/s² takes < 90 ticks). 1500 = 1172 plus ~30 % for the
 /// realtime jitter. Measured on this 2-vCPU VM with nothing else running (kill or freeze of the
-/// controller or the observer, or both, at 1.5–3 s; a frozen plant's catch-up): 235–524
+/// controller or the observer, or both, at 1.5–3 s; a frozen plant): 235–524
 /// ticks; a restarted plant's new run settles like the scenario's start, at tick 448.
 const RECOVERY_BOUND_TICKS: u64 = 1500;
 
@@ -204,9 +204,9 @@ fn strict() -> bool {
 /// explains (it began after s, at the latest 5 ticks after the excursion did, and the
 /// excursion began during it or within 50 ticks of its end): those are returned, to be
 /// printed, and do not count against the recovery unless `strict`. On this VM such episodes
-/// happen without any injected fault: the plant wakes a few ms late, runs the missed ticks back
-/// to back, the observer falls more than its 16-torque queue behind, re-initialises and is
-/// not warm for 40 ticks; without the feedforward |q̃_v| leaves 1e-2 for ~300 ticks.
+/// happen without any injected fault: a vCPU is descheduled for several ms, the controller
+/// misses ticks or the observer falls behind and is not warm again for 40 ticks; without the
+/// feedforward |q̃_v| leaves 1e-2 for ~300 ticks.
 fn recovery(
     rows: &[TickRow],
     fresh: u64,
@@ -592,14 +592,15 @@ fn fault_test(action: Action, roles: &[&str]) {
         .collect();
     let found = clusters(&judged);
     let late = lateness(&out);
+    let mut resumed_at: Option<u64> = None;
     let (fresh, fault_cluster): (u64, Option<Cluster>) = if plant_killed || monitor_fault {
         (0, None)
     } else {
         let window = fault_tick.saturating_sub(ONSET_EARLY_TICKS)..=fault_tick + ONSET_LATE_TICKS;
         let c = found.iter().find(|c| window.contains(&c.first)).copied();
         if plant_frozen {
-            // A frozen plant publishes nothing; it shows as one late wake-up of FREEZE_S, then
-            // the missed ticks run back to back (the peers may fall behind in that burst).
+            // A frozen plant publishes nothing; it shows as one wake-up FREEZE_S late, at which
+            // it re-anchors its schedule (`catch_up_ticks`) rather than replaying the ticks.
             let (resume, ms) = worst_lateness(
                 &late,
                 fault_tick.saturating_sub(ONSET_EARLY_TICKS),
@@ -611,6 +612,7 @@ fn fault_test(action: Action, roles: &[&str]) {
                 "no plant wake-up near tick {fault_tick} was late by the {FREEZE_S} s freeze \
                  (worst {ms:.1} ms at tick {resume})"
             );
+            resumed_at = Some(resume);
             let c = c.filter(|c| c.first + EPISODE_JOIN_TICKS >= resume);
             (c.map_or(resume, |c| c.last + 1).max(resume), c)
         } else {
@@ -657,7 +659,7 @@ fn fault_test(action: Action, roles: &[&str]) {
         "measured: {name} T={t:.3}s fault_tick={fault_tick} disturbed={} fresh_tick={fresh} \
          settle_tick={} recovery_ticks={} (bound {RECOVERY_BOUND_TICKS}) deadline_misses={} \
          failsafe_ticks={} degraded_ticks={} ticks_without_torque={} lost_ticks={} \
-         plant_restarts={} rows={} monitor_gap={monitor_gap:?} episodes: {} {}{}",
+         plant_restarts={} schedule_slips={} rows={} monitor_gap={monitor_gap:?} episodes: {} {}{}",
         fault_cluster.map_or("none".to_string(), |c| format!(
             "{}..={} ({} bad rows)",
             c.first, c.last, c.bad_rows
@@ -675,6 +677,7 @@ fn fault_test(action: Action, roles: &[&str]) {
         u64_of(&summary, "ticks_without_torque"),
         u64_of(&summary, "lost_ticks"),
         u64_of(&summary, "plant_restarts"),
+        u64_of(&summary, "schedule_slips"),
         rows.len(),
         if faults.is_none() {
             "(no faults section)".to_string()
@@ -777,6 +780,29 @@ fn fault_test(action: Action, roles: &[&str]) {
             degraded.iter().all(|&k| k < 5),
             "the restarted plant's run has degraded ticks {degraded:?} (the observer did not \
              resync)"
+        );
+    }
+
+    if let Some(resume) = resumed_at {
+        // Back from the freeze, FREEZE_S behind (≫ catch_up_ticks periods): the plant started
+        // the late tick at once and kept the period from there, flagging that tick. Stopped
+        // while it slept for tick k, it wakes into k already late (its slot was computed before
+        // the sleep) and re-anchors at k + 1; stopped anywhere else, at k.
+        let slipped: Vec<u64> = judged
+            .iter()
+            .filter(|r| r.flags & flag::SCHEDULE_SLIPPED != 0)
+            .map(|r| r.tick)
+            .collect();
+        assert!(
+            slipped.contains(&resume) || slipped.contains(&(resume + 1)),
+            "the plant resumed {:.0} ms late at tick {resume} but did not re-anchor its schedule \
+             there or at the next tick (SCHEDULE_SLIPPED at {slipped:?})",
+            FREEZE_S * 1e3
+        );
+        assert_eq!(
+            u64_of(&summary, "schedule_slips"),
+            slipped.len() as u64,
+            "schedule_slips of summary.json against the flags of ticks.csv"
         );
     }
 

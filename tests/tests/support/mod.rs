@@ -703,7 +703,9 @@ pub fn csv_rows(path: &Path) -> (String, Vec<Vec<String>>) {
 /// Flag bits of `ticks.csv` (`common/src/flags.rs`) the fault checks read.
 pub mod flag {
     #[allow(unused_imports)]
-    pub use adrc_common::flags::{DEADLINE_MISSED, DEGRADED, FAILSAFE, TORQUE_HELD};
+    pub use adrc_common::flags::{
+        DEADLINE_MISSED, DEGRADED, FAILSAFE, SCHEDULE_SLIPPED, TORQUE_HELD,
+    };
 }
 
 /// One data row of `ticks.csv`, typed.
