@@ -59,7 +59,6 @@ for f in "${faults[@]+"${faults[@]}"}"; do
      "$f" =~ ^freeze:(plant|controller|observer|monitor)@[0-9]+(\.[0-9]+)?\+[0-9]+(\.[0-9]+)?$ ]] ||
     die "bad --fault '$f': use kill:NAME@T, freeze:NAME@T+D or restart:NAME@T (NAME: plant, controller, observer, monitor; T, D in s)"
 done
-[ -f "$config" ] || die "config file not found: $config"
 [ -n "$out" ] || out="$here/runs/$(date +%Y%m%d-%H%M%S)-$mode"
 
 if [ "$build" = 1 ]; then
@@ -69,6 +68,10 @@ fi
 for b in plant controller observer monitor adrc-shm; do
   [ -x "$bin_dir/$b" ] || die "binary $bin_dir/$b not found (build with: cargo build --release --workspace)"
 done
+# Validated once, before anything is created: one message naming the field, exit 2, no run
+# directory and no shared memory (otherwise all four processes would report it).
+"$bin_dir/plant" --config "$config" --prefix "$prefix" --mode "$mode" --check-config >/dev/null ||
+  { echo "launch: error: invalid configuration, nothing was started" >&2; exit 2; }
 
 mkdir -p "$out/pids" "$out/logs" || die "cannot create $out"
 common=(--config "$config" --prefix "$prefix" --mode "$mode")
@@ -128,7 +131,21 @@ stop_all() { # SIGTERM every role, then SIGKILL whatever is left after 3 s
 
 cleanup() { "$bin_dir/adrc-shm" clean --prefix "$prefix" >/dev/null 2>&1 || true; }
 
-# One fault, T seconds after the plant started (realtime: T is the simulated time, ±1 tick).
+# Waits until the plant announces tick 0 (a line "plant: epoch …" in its log, one more than
+# `before`) or exits; the fault timers count from there.
+wait_tick0() { # lines-before
+  local before=$1 n
+  while :; do
+    n=$(grep -c '^plant: epoch ' "$out/logs/plant.log" 2>/dev/null)
+    [ "${n:-0}" -gt "$before" ] && return 0
+    [ -f "$out/.stopping" ] && return 1
+    alive "${sup[plant]}" || return 1
+    sleep 0.005
+  done
+}
+
+# One fault, T seconds after the plant's tick 0 (realtime: T is the simulated time, within a
+# few ticks; lockstep: wall-clock seconds).
 inject() { # spec
   local spec=$1 action=${1%%:*} rest=${1#*:}
   local name=${rest%%@*} when=${rest#*@} dur=""
@@ -161,10 +178,13 @@ start monitor "${common[@]}" "${monitor_args[@]}"
 start observer "${common[@]}"
 start controller "${common[@]}" "${controller_args[@]}"
 sleep 0.2   # let the subscribers connect; the plant also waits for them (startup_timeout_s)
+started_before=$(grep -c '^plant: epoch ' "$out/logs/plant.log" 2>/dev/null)
 start plant "${common[@]}"
 
 injectors=()
-for f in "${faults[@]+"${faults[@]}"}"; do inject "$f" & injectors+=($!); done
+if [ ${#faults[@]} -gt 0 ] && wait_tick0 "${started_before:-0}"; then
+  for f in "${faults[@]}"; do inject "$f" & injectors+=($!); done
+fi
 
 # The monitor's status lines, live (its log survives restarts: each run appends).
 (tail -n +1 -F "$out/logs/monitor.log" 2>/dev/null | grep --line-buffered '^monitor: ' >&2) &

@@ -27,7 +27,9 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<()> {
-    let config = args.common.load_config()?;
+    let Some(config) = args.common.config_to_run("controller")? else {
+        return Ok(());
+    };
     let rt = &config.runtime;
     let law = match args.law {
         Some(LawArg::Adrc) => Law::Adrc,

@@ -29,6 +29,10 @@ pub struct CommonArgs {
     /// Overrides `runtime.mode` of the config.
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
+    /// Only validate the configuration (with --mode and --prefix) and exit: 0 if it is valid,
+    /// 2 with the field and the constraint if not. Touches no shared memory and no file.
+    #[arg(long)]
+    pub check_config: bool,
 }
 
 impl CommonArgs {
@@ -46,6 +50,23 @@ impl CommonArgs {
         }
         crate::service::validate_prefix(&self.prefix)?;
         Ok(config)
+    }
+
+    /// [`CommonArgs::load_config`], or `None` after reporting a valid configuration when
+    /// `--check-config` was given (the process then exits 0 without starting).
+    pub fn config_to_run(&self, role: &str) -> anyhow::Result<Option<Config>> {
+        let config = self.load_config()?;
+        if self.check_config {
+            let file = self
+                .config
+                .as_ref()
+                .map_or("the built-in paper scenario".to_string(), |p| {
+                    p.display().to_string()
+                });
+            println!("{role}: configuration valid: {file}");
+            return Ok(None);
+        }
+        Ok(Some(config))
     }
 }
 

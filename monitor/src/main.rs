@@ -34,7 +34,9 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<()> {
-    let config = args.common.load_config()?;
+    let Some(config) = args.common.config_to_run("monitor")? else {
+        return Ok(());
+    };
     let rt = &config.runtime;
     let out = &args.out;
     // The node first: a second monitor of the same run is refused before it touches any file.

@@ -23,7 +23,9 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<()> {
-    let config = args.common.load_config()?;
+    let Some(config) = args.common.config_to_run("observer")? else {
+        return Ok(());
+    };
     let rt = &config.runtime;
     warn_all("observer", &sched::apply(&rt.observer));
     let node = LoopNode::new(&args.common.prefix, Role::Observer, &config)?;

@@ -29,7 +29,9 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<()> {
-    let config = args.common.load_config()?;
+    let Some(config) = args.common.config_to_run("plant")? else {
+        return Ok(());
+    };
     let rt = &config.runtime;
     warn_all("plant", &sched::apply(&rt.plant));
     let node = LoopNode::new(&args.common.prefix, Role::Plant, &config)?;
@@ -75,7 +77,15 @@ fn run(args: &Args) -> Result<()> {
     let mut rejected: u64 = 0;
     let mut prev_latency_ns = 0;
     let mut monitor_tick: Option<u64> = None;
-    let mut schedule = Schedule::new(monotonic_ns() + period_ns, period_ns, rt.catch_up_ticks);
+    let t0_ns = monotonic_ns() + period_ns;
+    let mut schedule = Schedule::new(t0_ns, period_ns, rt.catch_up_ticks);
+    // Before tick 0, with its CLOCK_MONOTONIC time: the launcher times its faults from this
+    // line, and a user reading the log sees when the run began.
+    eprintln!(
+        "plant: epoch {epoch}: ticks 0..={last_tick} at {:.0} Hz ({}), tick 0 at {t0_ns} ns",
+        1.0 / config.scenario.period_s,
+        if lockstep { "lockstep" } else { "realtime" }
+    );
 
     for k in 0..=last_tick {
         if node.termination_requested() {

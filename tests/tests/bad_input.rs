@@ -501,8 +501,70 @@ fn bad_config_files_give_one_clear_error_and_leave_nothing_behind() {
     ];
     for bad in &cases {
         refused_leaving_nothing_behind(&mut run, bad);
+        launcher_refuses_leaving_nothing_behind(&mut run, bad);
     }
     run.finish();
+}
+
+/// `scripts/launch.sh` with `bad` validates it once, before starting anything: exit 2, the
+/// plant's one error line and the launcher's, no run directory, no iceoryx2 file.
+fn launcher_refuses_leaving_nothing_behind(run: &mut Run, bad: &BadConfig) {
+    let prefix = run.prefix.clone();
+    let out = run.path(&format!("launch-{}", bad.case));
+    let args: Vec<OsString> = vec![
+        "--config".into(),
+        bad.path.clone().into(),
+        "--out".into(),
+        out.clone().into(),
+        "--prefix".into(),
+        prefix.clone().into(),
+        "--bin-dir".into(),
+        support::bin_dir().into(),
+        "--no-figures".into(),
+    ];
+    let name = format!("launch-{}", bad.case);
+    let script = support::workspace_dir().join("scripts/launch.sh");
+    let status = run.run_tool(&name, &script, args, QUICK_TIMEOUT);
+    let stderr = run.stderr(&name);
+    assert_eq!(
+        status.code(),
+        Some(2),
+        "launch.sh with {} config: expected exit 2, got {}; stderr:\n{stderr}",
+        bad.case,
+        describe(status)
+    );
+    let errors: Vec<&str> = stderr.lines().filter(|l| l.contains("error")).collect();
+    assert_eq!(
+        errors.len(),
+        2,
+        "launch.sh with {} config: expected the plant's error and the launcher's, got:\n{stderr}",
+        bad.case
+    );
+    assert!(
+        stderr.starts_with("plant: error: ")
+            && stderr.contains("launch: error: invalid configuration, nothing was started"),
+        "launch.sh with {} config:\n{stderr}",
+        bad.case
+    );
+    for n in &bad.needles {
+        assert!(
+            stderr.contains(n.as_str()),
+            "launch.sh with {} config: the error does not contain {n:?}:\n{stderr}",
+            bad.case
+        );
+    }
+    let left = leftover_files(&prefix);
+    assert!(
+        left.is_empty(),
+        "launch.sh refused a {} config but left iceoryx2 files: {left:#?}",
+        bad.case
+    );
+    assert!(
+        !out.exists(),
+        "launch.sh refused a {} config but created {}",
+        bad.case,
+        out.display()
+    );
 }
 
 /// A second plant, controller, observer or monitor on a prefix where one runs is refused

@@ -1,6 +1,6 @@
 //! Fault injection with the real binaries (issue 4, DESIGN §5): `scripts/launch.sh` runs the
 //! four processes in realtime under `--restart on-failure --restart-delay 0.1` and injects, at a
-//! random time T ∈ [1.5, 3.0) s after it spawned the plant (≈ tick 1000·T; the test places the
+//! random time T ∈ [1.5, 3.0) s after the plant's tick 0 (≈ tick 1000·T; the test places the
 //! fault on the plant's ticks exactly from the launcher's `faults.log` and the State time
 //! stamps),
 //! * a SIGKILL of each process (plant, controller, observer, monitor), which the launcher
@@ -302,9 +302,10 @@ fn realtime_minus_monotonic_ns() -> i128 {
 /// `kill`, `freeze` and `restart` lines of `faults.log` (`<date +%s.%N> <action> <role> …`),
 /// relative to the first State of the run (tick 0 of the first plant run in `timing.csv`).
 ///
-/// The launcher sleeps T s from when it *spawned* the plant, which then waits for its
-/// subscribers before tick 0 (a few ms here, seconds on a loaded machine), so 1000·T is only
-/// an estimate of the fault's tick; the log and the State time stamps place it exactly.
+/// The launcher sleeps T s from the plant's announcement of tick 0 (its log line, ≈ one period
+/// before the tick; the sleep and the launcher's polling of the log add a few ms, more on a
+/// loaded machine), so 1000·T is only an estimate of the fault's tick; the log and the State
+/// time stamps place it exactly.
 fn logged_fault_ticks(out: &Path, period_s: f64) -> Vec<(String, String, i64)> {
     let (header, rows) = csv_rows(&out.join("timing.csv"));
     let col = header
@@ -435,8 +436,8 @@ fn fault_test(action: Action, roles: &[&str]) {
     if fault_tick.abs_diff(estimated_tick) > 100 {
         eprintln!(
             "note: the launcher's T = {t:.3} s fell on tick {fault_tick}, not ≈{estimated_tick}: \
-             the plant started ticking {} ms after it was spawned",
-            estimated_tick as i64 - fault_tick as i64
+             the launcher's timer was {} ms late",
+            fault_tick as i64 - estimated_tick as i64
         );
     }
     let plant_killed = action == Action::Kill && roles.contains(&"plant");
