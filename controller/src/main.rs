@@ -18,7 +18,7 @@ use clap::{Parser, ValueEnum};
 /// Waits are cut into slices this long so that SIGINT/SIGTERM is noticed while idle.
 const SLICE_NS: u64 = 50_000_000;
 /// Peers that subscribe to Torque: the plant, the observer and the monitor.
-const TORQUE_SUBSCRIBERS: usize = 3;
+const TORQUE_SUBSCRIBERS: &[Role] = &[Role::Plant, Role::Observer, Role::Monitor];
 /// Recent estimates kept to pick the newest one with tick ≤ k.
 const ESTIMATES_KEPT: usize = 8;
 
@@ -72,15 +72,20 @@ fn run(args: &Args) -> Result<()> {
             // Torque(0) would never produce Estimate(1) and lockstep would stall. Start the
             // epoch only once plant, observer and monitor all listen.
             let deadline = monotonic_ns() + (rt.startup_timeout_s * 1e9) as u64;
-            while torques.subscribers() < TORQUE_SUBSCRIBERS {
+            loop {
                 if node.termination_requested() {
                     return Ok(());
                 }
+                let missing = torques.missing_subscribers(TORQUE_SUBSCRIBERS);
+                if missing.is_empty() {
+                    break;
+                }
                 if monotonic_ns() > deadline {
+                    let v: Vec<&str> = missing.iter().map(|r| r.name()).collect();
                     bail!(
-                        "lockstep needs the observer: only {} of {TORQUE_SUBSCRIBERS} Torque \
-                         subscribers (plant, observer, monitor) connected within {} s",
-                        torques.subscribers(),
+                        "lockstep needs plant, observer and monitor on Torque; no subscriber of \
+                         the {} connected within {} s",
+                        v.join(" and "),
                         rt.startup_timeout_s
                     );
                 }

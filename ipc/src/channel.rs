@@ -17,7 +17,7 @@ use iceoryx2::service::port_factory::PortFactory as _;
 
 use crate::clock::monotonic_ns;
 use crate::sched::yield_now;
-use crate::service::{iox, IpcError};
+use crate::service::{iox, IpcError, Role};
 
 /// The longest a blocking wait sleeps before re-checking, ns: bounds a lost wake-up and lets the
 /// caller notice a termination request.
@@ -79,6 +79,23 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Outbox<T> {
     #[must_use]
     pub fn subscribers(&self) -> usize {
         self.service.dynamic_config().number_of_subscribers()
+    }
+
+    /// The roles of `wanted` that have no subscriber on the stream yet. Counting ports is not
+    /// enough: another subscriber (a test's injector, a `adrc-shm` probe) would stand in for a
+    /// role that has not connected.
+    #[must_use]
+    pub fn missing_subscribers(&self, wanted: &[Role]) -> Vec<Role> {
+        let mut present = Vec::new();
+        self.service.dynamic_config().list_subscribers(|d| {
+            present.push(d.subscriber_name.to_string());
+            CallbackProgression::Continue
+        });
+        wanted
+            .iter()
+            .copied()
+            .filter(|r| !present.iter().any(|p| p == r.name()))
+            .collect()
     }
 }
 

@@ -74,7 +74,7 @@ pub enum Role {
 }
 
 impl Role {
-    /// The role's name, also its iceoryx2 node name.
+    /// The role's name, also its iceoryx2 node name and the name of its subscriber ports.
     #[must_use]
     pub const fn name(self) -> &'static str {
         match self {
@@ -84,6 +84,12 @@ impl Role {
             Role::Monitor => "monitor",
             Role::Injector => "injector",
         }
+    }
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -160,6 +166,7 @@ pub fn iceoryx_config(prefix: &str) -> Result<iceoryx2::config::Config, IpcError
 #[derive(Debug)]
 pub struct LoopNode {
     node: Node<ipc::Service>,
+    role: Role,
     prefix: String,
     buffer: usize,
     _role_lock: Option<Notifier<ipc::Service>>,
@@ -183,6 +190,7 @@ impl LoopNode {
         let _ = node.wait(Duration::ZERO);
         let mut n = LoopNode {
             node,
+            role,
             prefix: prefix.to_string(),
             buffer: config.runtime.monitor_buffer_ticks as usize,
             _role_lock: None,
@@ -328,8 +336,12 @@ impl LoopNode {
         T: Debug + Copy + ZeroCopySend + 'static,
     {
         let service = self.open_stream::<T>(stream)?;
+        // Named after the role, so that a publisher can tell which roles listen
+        // (`Outbox::missing_subscribers`) rather than only how many ports do.
+        let port_name = PortName::new(self.role.name()).map_err(|e| iox("port name", e))?;
         let subscriber = service
             .subscriber_builder()
+            .name(&port_name)
             .buffer_size(buffer.clamp(1, self.buffer))
             .create()
             .map_err(|e| iox(format!("creating the {} subscriber", stream.name()), e))?;

@@ -21,8 +21,8 @@ use clap::Parser;
 
 /// Lockstep waits are cut into slices this long so that SIGINT/SIGTERM is noticed.
 const SLICE_NS: u64 = 50_000_000;
-/// Peers that subscribe to State: the controller and the monitor.
-const STATE_SUBSCRIBERS: usize = 2;
+/// The roles that subscribe to State, whose subscriptions the plant waits for before tick 0.
+const STATE_SUBSCRIBERS: &[Role] = &[Role::Controller, Role::Monitor];
 
 fn main() -> ExitCode {
     exit_code("plant", run(&Args::parse()))
@@ -44,23 +44,24 @@ fn run(args: &Args) -> Result<()> {
     // The epoch is this run's start time: a restarted plant always has a larger one.
     let epoch = monotonic_ns();
     let startup_deadline = epoch + (rt.startup_timeout_s * 1e9) as u64;
-    while states.subscribers() < STATE_SUBSCRIBERS {
+    loop {
         if node.termination_requested() {
             return Ok(());
         }
+        let missing = states.missing_subscribers(STATE_SUBSCRIBERS);
+        if missing.is_empty() {
+            break;
+        }
         if monotonic_ns() > startup_deadline {
+            let missing = names(&missing);
             if lockstep {
                 bail!(
-                    "lockstep needs the controller and the monitor; only {} of {STATE_SUBSCRIBERS} \
-                     State subscribers connected within {} s",
-                    states.subscribers(),
+                    "lockstep needs the controller and the monitor; no State subscriber of the \
+                     {missing} connected within {} s",
                     rt.startup_timeout_s
                 );
             }
-            eprintln!(
-                "plant: warning: starting with {} of {STATE_SUBSCRIBERS} State subscribers",
-                states.subscribers()
-            );
+            eprintln!("plant: warning: starting without the {missing} subscribed to State");
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(1));
@@ -180,6 +181,12 @@ fn run(args: &Args) -> Result<()> {
         plant.step_with_flags(&act.torque_nm, act.flags);
     }
     Ok(())
+}
+
+/// "controller and monitor".
+fn names(roles: &[Role]) -> String {
+    let v: Vec<&str> = roles.iter().map(|r| r.name()).collect();
+    v.join(" and ")
 }
 
 /// Waits until `deadline_ns` for `Torque(k)` of this epoch; everything else that arrives is

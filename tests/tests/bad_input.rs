@@ -100,10 +100,8 @@ fn injected_samples_are_rejected_and_counted(stream: &str, kind: &str) {
     let config = run.write_config("config.toml", &scenario(HORIZON_S, Mode::Realtime));
     let out = run.path("loop");
     start_peers(&mut run, &config, Mode::Realtime, Law::Adrc, &out);
-    // The plant starts once two State subscribers are connected; the injector subscribes to
-    // State too, so the monitor's subscriptions must exist before the plant and the injector
-    // start (the monitor creates ticks.csv right after subscribing).
-    run.wait_file("monitor", &out.join("ticks.csv"), RUN_TIMEOUT);
+    // The plant waits for the controller's and the monitor's own State subscriptions (by
+    // role: the injector's does not count), so the three may start in any order.
     start_plant(&mut run, &config, Mode::Realtime);
     let args: Vec<OsString> = vec![
         "--prefix".into(),
