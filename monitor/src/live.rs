@@ -100,6 +100,34 @@ impl TimingRow {
             self.tick_lateness_ns
         )
     }
+
+    /// Reads back one line written by [`TimingRow::write_csv`]; `None` if it is not one.
+    #[must_use]
+    pub fn parse_csv(line: &str) -> Option<TimingRow> {
+        let cols: Vec<&str> = line.split(',').collect();
+        if cols.len() != 11 {
+            return None;
+        }
+        let opt = |i: usize| -> Option<Option<u64>> {
+            match cols[i] {
+                "" => Some(None),
+                v => v.parse().ok().map(Some),
+            }
+        };
+        Some(TimingRow {
+            tick: cols[0].parse().ok()?,
+            state_publish_ns: cols[1].parse().ok()?,
+            controller_receive_ns: opt(2)?,
+            compute_ns: opt(3)?,
+            torque_publish_ns: opt(4)?,
+            plant_receive_ns: opt(5)?,
+            loop_latency_ns: opt(6)?,
+            state_hop_ns: opt(7)?,
+            torque_hop_ns: opt(8)?,
+            estimate_age_ns: opt(9)?,
+            tick_lateness_ns: cols[10].parse().ok()?,
+        })
+    }
 }
 
 /// Writes `timing.csv`: the header once, then one line per row.
@@ -285,6 +313,70 @@ fn fault_lines(faults: &Faults) -> String {
         );
     }
     out
+}
+
+/// Feeds the rows an earlier monitor wrote to `dir`'s `ticks.csv` (with their `timing.csv`
+/// rows) to `rec` ([`Recorder::replay_row`]); returns how many. The files are read as
+/// [`RunLogs::open`] left them (complete lines only). The two files are joined on (plant run,
+/// tick), a plant run starting wherever the ticks go back: a SIGKILL can cut them at
+/// different rows, so they need not hold the same ones.
+pub fn replay_run_logs(dir: &Path, rec: &mut Recorder) -> io::Result<u64> {
+    use std::io::BufRead;
+    let open = |name: &str| -> io::Result<Option<io::Lines<io::BufReader<File>>>> {
+        match File::open(dir.join(name)) {
+            Ok(f) => Ok(Some(io::BufReader::new(f).lines())),
+            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(e),
+        }
+    };
+    let Some(ticks) = open(TICKS_FILE)? else {
+        return Ok(0);
+    };
+    // (plant run, tick) of a sequence of rows.
+    #[derive(Default)]
+    struct Runs(Option<u64>, u64);
+    impl Runs {
+        fn key(&mut self, tick: u64) -> (u64, u64) {
+            if self.0.is_some_and(|prev| tick <= prev) {
+                self.1 += 1;
+            }
+            self.0 = Some(tick);
+            (self.1, tick)
+        }
+    }
+    let mut timing = open(TIMING_FILE)?;
+    let mut timing_runs = Runs::default();
+    let mut next_timing: Option<((u64, u64), TimingRow)> = None;
+    let mut ticks_runs = Runs::default();
+    let mut n = 0;
+    for line in ticks {
+        let Some(record) = TickRecord::parse_csv(&line?) else {
+            continue;
+        };
+        let key = ticks_runs.key(record.tick);
+        // Advance the timing rows up to this key.
+        while next_timing.as_ref().is_none_or(|(k, _)| *k < key) {
+            let Some(lines) = timing.as_mut() else { break };
+            match lines.next() {
+                Some(l) => {
+                    if let Some(t) = TimingRow::parse_csv(&l?) {
+                        next_timing = Some((timing_runs.key(t.tick), t));
+                    }
+                }
+                None => {
+                    timing = None;
+                    break;
+                }
+            }
+        }
+        let t = next_timing
+            .as_ref()
+            .filter(|(k, _)| *k == key)
+            .map(|(_, t)| t);
+        rec.replay_row(&record, t);
+        n += 1;
+    }
+    Ok(n)
 }
 
 /// The last complete row of a `ticks.csv` (tick and t), if it has one: where a restarted
@@ -514,6 +606,8 @@ pub struct Recorder {
 
     lost_ticks: u64,
     plant_restarts: u64,
+    /// The last tick replayed from an earlier monitor's files ([`Recorder::replay_row`]).
+    replayed_tick: Option<u64>,
     unmatched_torques: u64,
     states_accepted: u64,
     first_state_ns: Option<u64>,
@@ -552,6 +646,7 @@ impl Recorder {
             rows: 0,
             lost_ticks: 0,
             plant_restarts: 0,
+            replayed_tick: None,
             unmatched_torques: 0,
             states_accepted: 0,
             first_state_ns: None,
@@ -576,6 +671,16 @@ impl Recorder {
         match verdict {
             Verdict::Reject(_) => return verdict,
             Verdict::NewEpoch => {
+                if let Some(last) = self.replayed_tick.take().filter(|_| self.epoch.is_none()) {
+                    // The ticks between an earlier monitor's last row and this monitor's
+                    // first: lost while no monitor ran (a lower tick: the plant restarted).
+                    if h.tick > last {
+                        self.lost_ticks += h.tick - last - 1;
+                    } else {
+                        self.plant_restarts += 1;
+                        self.lost_ticks += h.tick;
+                    }
+                }
                 if self.epoch.is_some() {
                     // The plant restarted: finish the old epoch's rows, then start over.
                     self.finish_epoch();
@@ -667,6 +772,47 @@ impl Recorder {
             self.estimates.pop_first();
         }
         verdict
+    }
+
+    /// Takes a row that an earlier monitor of this run wrote (a restarted monitor re-reads
+    /// `ticks.csv` and `timing.csv` before it records on), so that the summary covers the
+    /// whole run, not only this monitor's lifetime: the ISE, |q̃_v|, the largest torque and
+    /// its bound, the flag counters, rows without torque, plant restarts (ticks starting
+    /// over), lost ticks (gaps) and the timing histograms. What the files do not hold is not
+    /// restored: the applied-torque check, the observer's compute times and the earlier
+    /// monitor's own rejections and fault episodes. Call before the first live sample.
+    pub fn replay_row(&mut self, record: &TickRecord, timing: Option<&TimingRow>) {
+        if let Some(prev) = self.replayed_tick {
+            if record.tick <= prev {
+                self.plant_restarts += 1;
+                self.lost_ticks += record.tick;
+            } else {
+                self.lost_ticks += record.tick - prev - 1;
+            }
+        }
+        self.replayed_tick = Some(record.tick);
+        if record.has_torque() {
+            self.summary.add(record);
+        } else {
+            self.summary.add_without_torque(record);
+        }
+        if let Some(t) = timing.filter(|t| t.tick == record.tick) {
+            let h = &mut self.hist;
+            h.tick_lateness.record(t.tick_lateness_ns);
+            for (hist, v) in [
+                (&mut h.loop_latency, t.loop_latency_ns),
+                (&mut h.state_hop, t.state_hop_ns),
+                (&mut h.torque_hop, t.torque_hop_ns),
+                (&mut h.controller_compute, t.compute_ns),
+                (&mut h.estimate_age, t.estimate_age_ns),
+            ] {
+                if let Some(v) = v.filter(|&v| v > 0) {
+                    hist.record(v);
+                }
+            }
+        }
+        self.last_t_s = record.t_s;
+        self.rows += 1;
     }
 
     /// Takes one complete drain of the three queues: each stream's samples in (epoch, tick)
@@ -1529,6 +1675,90 @@ mod tests {
         let hgrm = std::fs::read_to_string(dir.join("loop_latency.hgrm")).unwrap();
         assert!(hgrm.contains("Total count    =            2]"), "{hgrm}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_restarted_monitor_summarises_the_whole_run() {
+        let dir = std::env::temp_dir().join(format!("adrc-live-replay-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let c = Config::default();
+        let live = |r: &mut Recorder, ticks: std::ops::RangeInclusive<u64>| {
+            let mut rows = Vec::new();
+            for k in ticks {
+                r.on_state(state(EPOCH, k));
+                if k != 4 {
+                    r.on_torque(torque(EPOCH, k));
+                }
+                rows.extend(r.poll());
+            }
+            rows
+        };
+        // One monitor that saw the whole run except ticks 10..=14.
+        let mut whole = Recorder::new(&c).with_join_window(1);
+        live(&mut whole, 0..=9);
+        live(&mut whole, 15..=20);
+        whole.finish();
+        // The first monitor records 0..=9 and is killed; its timing.csv lost its last rows.
+        let mut first = Recorder::new(&c).with_join_window(1);
+        let mut rows = live(&mut first, 0..=9);
+        rows.extend(first.finish());
+        let (mut logs, _) = RunLogs::open(&dir).unwrap();
+        logs.write(&rows).unwrap();
+        logs.flush().unwrap();
+        drop(logs);
+        let timing = dir.join(TIMING_FILE);
+        let text = std::fs::read_to_string(&timing).unwrap();
+        let kept: Vec<&str> = text.lines().take(1 + 7).collect();
+        std::fs::write(&timing, kept.join("\n") + "\n").unwrap();
+        // The restarted one reads both files back, then records 15..=20.
+        let (_logs, resumed) = RunLogs::open(&dir).unwrap();
+        assert!(resumed);
+        let mut second = Recorder::new(&c).with_join_window(1);
+        assert_eq!(replay_run_logs(&dir, &mut second).unwrap(), 10);
+        live(&mut second, 15..=20);
+        second.finish();
+        let (a, b) = (whole.summary(), second.summary());
+        assert_eq!(b.ticks, 16);
+        assert_eq!(b.lost_ticks, Some(5), "ticks 10..=14, while no monitor ran");
+        assert_eq!(b.ticks_without_torque, Some(1));
+        assert_eq!(b.plant_restarts, Some(0));
+        for (x, y) in [
+            (a.ticks, b.ticks),
+            (a.deadline_misses, b.deadline_misses),
+            (a.degraded_ticks, b.degraded_ticks),
+            (a.torque_bound_violations, b.torque_bound_violations),
+            (a.lost_ticks.unwrap(), b.lost_ticks.unwrap()),
+        ] {
+            assert_eq!(x, y);
+        }
+        assert_eq!(a.ise_beta.to_bits(), b.ise_beta.to_bits());
+        assert_eq!(a.ise_omega_e, b.ise_omega_e);
+        assert_eq!(a.max_abs_torque_nm, b.max_abs_torque_nm);
+        assert_eq!(a.qv_norm_final.to_bits(), b.qv_norm_final.to_bits());
+        // Timing of the 7 rows timing.csv kept, plus the 6 live ones.
+        assert_eq!(second.histograms().tick_lateness.count(), 7 + 6);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn replayed_ticks_that_start_over_are_a_plant_restart() {
+        let c = Config::default();
+        let mut r = Recorder::new(&c);
+        let mut row = TickRecord::new(&c, &state(EPOCH, 0), &torque(EPOCH, 0));
+        for k in [0, 1, 2, 0, 1, 5] {
+            row.tick = k;
+            r.replay_row(&row, None);
+        }
+        let s = r.summary();
+        assert_eq!(s.ticks, 6);
+        assert_eq!(s.plant_restarts, Some(1));
+        assert_eq!(s.lost_ticks, Some(3), "ticks 2..=4 of the second run");
+        // The first live State: the plant restarted again while no monitor ran.
+        r.on_state(state(EPOCH + 1, 3));
+        let s = r.summary();
+        assert_eq!(s.plant_restarts, Some(2));
+        assert_eq!(s.lost_ticks, Some(6));
     }
 
     #[test]

@@ -17,7 +17,9 @@ use adrc_ipc::clock::monotonic_ns;
 use adrc_ipc::service::{liveness, Liveness, Progress, Stream};
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
-use adrc_monitor::live::{last_row, report, status_line, Drain, Recorder, RunLogs};
+use adrc_monitor::live::{
+    last_row, replay_run_logs, report, status_line, Drain, Recorder, RunLogs,
+};
 use adrc_monitor::output::{self, TICKS_FILE};
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -56,8 +58,12 @@ fn run(args: &Args) -> Result<()> {
         RunLogs::open(out).with_context(|| format!("cannot open the logs in {}", out.display()))?;
     let mut rec = Recorder::new(&config);
     if resumed {
+        // The summary covers the whole run: what the earlier monitor wrote first.
+        let replayed = replay_run_logs(out, &mut rec)
+            .with_context(|| format!("cannot read the logs in {}", out.display()))?;
         eprintln!(
-            "monitor: warning: continuing the logs already in {}",
+            "monitor: warning: continuing the logs already in {} ({replayed} rows read back \
+             into the summary)",
             out.display()
         );
         // A restarted monitor: it was gone from the file's last tick on.

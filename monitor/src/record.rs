@@ -119,6 +119,56 @@ impl TickRecord {
         }
         writeln!(w)
     }
+
+    /// Reads back one line written by [`TickRecord::write_csv`] (without the newline); `None`
+    /// if it is not such a line (the header, a line cut short, a foreign file).
+    #[must_use]
+    pub fn parse_csv(line: &str) -> Option<TickRecord> {
+        let mut cols = line.split(',');
+        let tick = cols.next()?.parse().ok()?;
+        let mut f = || cols.next()?.parse::<f64>().ok();
+        let mut take = |n: usize| -> Option<Vec<f64>> { (0..n).map(|_| f()).collect() };
+        let t_s = take(1)?[0];
+        let arr4 = |v: Vec<f64>| [v[0], v[1], v[2], v[3]];
+        let arr3 = |v: Vec<f64>| [v[0], v[1], v[2]];
+        let q = arr4(take(4)?);
+        let omega_rad_s = arr3(take(3)?);
+        let q_d = arr4(take(4)?);
+        let omega_d_rad_s = arr3(take(3)?);
+        let q_err = arr4(take(4)?);
+        let omega_e_rad_s = arr3(take(3)?);
+        let torque_nm = arr3(take(3)?);
+        let zeta_hat_nm = arr3(take(3)?);
+        let disturbance_nm = arr3(take(3)?);
+        let flags = cols.next()?.parse().ok()?;
+        let mut z = || cols.next()?.parse::<f64>().ok();
+        let zeta_nm = [z()?, z()?, z()?];
+        if cols.next().is_some() {
+            return None;
+        }
+        Some(TickRecord {
+            tick,
+            t_s,
+            q,
+            omega_rad_s,
+            q_d,
+            omega_d_rad_s,
+            q_err,
+            omega_e_rad_s,
+            torque_nm,
+            zeta_hat_nm,
+            disturbance_nm,
+            flags,
+            zeta_nm,
+        })
+    }
+
+    /// Whether the row has its controller columns (a row written without `Torque(k)` has NaN
+    /// there).
+    #[must_use]
+    pub fn has_torque(&self) -> bool {
+        !self.torque_nm.iter().any(|v| v.is_nan())
+    }
 }
 
 /// Writes `ticks.csv`: the header once, then one line per record.
@@ -191,6 +241,20 @@ mod tests {
         );
         assert_eq!(col("q3").parse::<f64>().unwrap(), 0.927_361_849_549_570_4);
         assert_eq!(col("flags"), "0");
+        let back = TickRecord::parse_csv(text.lines().nth(1).unwrap()).unwrap();
+        assert_eq!(back, r, "a row reads back bit for bit");
+        assert!(back.has_torque());
+        assert_eq!(TickRecord::parse_csv(CSV_HEADER), None);
+        let line = text.lines().nth(1).unwrap();
+        // (A line cut inside a number parses; only complete lines, ending with a newline,
+        // are read back: `live::open_log`.)
+        let cut = &line[..line.rfind(',').unwrap()];
+        assert_eq!(TickRecord::parse_csv(cut), None, "a column short");
+        assert_eq!(
+            TickRecord::parse_csv(&format!("{line},1")),
+            None,
+            "a column too many"
+        );
     }
 
     #[test]

@@ -564,6 +564,18 @@ fn fault_test(action: Action, roles: &[&str]) {
                 "a killed monitor loses one stretch of rows, not several: gaps {gaps:?}"
             );
             monitor_gap = gaps.first().copied();
+            // The restarted monitor read the earlier rows back: its summary covers the file,
+            // and the rows nobody recorded are lost ticks.
+            assert_eq!(
+                u64_of(&summary, "ticks"),
+                rows.len() as u64,
+                "summary.json of the restarted monitor does not cover all of ticks.csv"
+            );
+            assert_eq!(
+                u64_of(&summary, "lost_ticks"),
+                monitor_gap.map_or(0, |(a, b)| b - a - 1),
+                "lost_ticks against the gap in ticks.csv {monitor_gap:?}"
+            );
             // What a killed monitor loses: the rows it had not flushed (it flushes at least
             // every 0.25 s) and those of its down time (the 0.1 s restart delay and its
             // start-up); the issue allows about a second.
