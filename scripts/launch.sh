@@ -4,7 +4,9 @@
 #   scripts/launch.sh [--config FILE] [--mode realtime|lockstep] [--out DIR] [--prefix P]
 #                     [--law adrc|quaternion-pd] [--bin-dir DIR] [--no-build] [--no-figures]
 #                     [--restart never|on-failure] [--restart-delay S] [--max-restarts N]
-#                     [--fault kill:NAME@T | freeze:NAME@T+D | restart:NAME@T]...
+#                     [--fault kill:NAME@WHEN | freeze:NAME@WHEN+D | restart:NAME@WHEN]...
+#
+# WHEN is T (seconds after the plant's tick 0) or kN (tick N, converted with the period).
 #
 # With no arguments: the paper scenario (config/paper.toml) in realtime at 1 kHz into a fresh
 # run directory runs/<date>-<mode>. Waits for the plant to finish the horizon and the monitor to
@@ -27,7 +29,7 @@ restart_delay=0.5
 max_restarts=5
 faults=()
 
-usage() { sed -n '2,13p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,15p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch: error: $*" >&2; exit 2; }
 
 while [ $# -gt 0 ]; do
@@ -54,10 +56,11 @@ case "$law" in ""|adrc|quaternion-pd) ;; *) die "--law must be adrc or quaternio
 case "$restart" in never|on-failure) ;; *) die "--restart must be never or on-failure (got $restart)" ;; esac
 [[ "$max_restarts" =~ ^[0-9]+$ ]] || die "--max-restarts must be a whole number (got $max_restarts)"
 [[ "$restart_delay" =~ ^[0-9]+(\.[0-9]+)?$ ]] || die "--restart-delay must be seconds (got $restart_delay)"
+when_re='([0-9]+(\.[0-9]+)?|k[0-9]+)'
 for f in "${faults[@]+"${faults[@]}"}"; do
-  [[ "$f" =~ ^(kill|restart):(plant|controller|observer|monitor)@[0-9]+(\.[0-9]+)?$ ||
-     "$f" =~ ^freeze:(plant|controller|observer|monitor)@[0-9]+(\.[0-9]+)?\+[0-9]+(\.[0-9]+)?$ ]] ||
-    die "bad --fault '$f': use kill:NAME@T, freeze:NAME@T+D or restart:NAME@T (NAME: plant, controller, observer, monitor; T, D in s)"
+  [[ "$f" =~ ^(kill|restart):(plant|controller|observer|monitor)@${when_re}$ ||
+     "$f" =~ ^freeze:(plant|controller|observer|monitor)@${when_re}\+[0-9]+(\.[0-9]+)?$ ]] ||
+    die "bad --fault '$f': use kill:NAME@WHEN, freeze:NAME@WHEN+D or restart:NAME@WHEN (NAME: plant, controller, observer, monitor; WHEN: T seconds or kN for tick N; D in s)"
 done
 [ -n "$out" ] || out="$here/runs/$(date +%Y%m%d-%H%M%S)-$mode"
 
@@ -144,22 +147,45 @@ wait_tick0() { # lines-before
   done
 }
 
-# One fault, T seconds after the plant's tick 0 (realtime: T is the simulated time, within a
-# few ticks; lockstep: wall-clock seconds).
+# One fault, T seconds (or N ticks: kN) after the plant's tick 0 (realtime: T is the simulated
+# time, within a few ticks; lockstep: wall-clock seconds).
 inject() { # spec
   local spec=$1 action=${1%%:*} rest=${1#*:}
   local name=${rest%%@*} when=${rest#*@} dur=""
   if [ "$action" = freeze ]; then dur=${when#*+}; when=${when%%+*}; fi
-  sleep "$when"
+  # The first plant run's announcement: its period and the wall-clock time of its tick 0.
+  local line period t0
+  line=$(grep -m1 '^plant: epoch ' "$out/logs/plant.log")
+  period=$(grep -o 'period [0-9.e+-]* s' <<<"$line" | awk '{print $2}')
+  t0=$(grep -o 'realtime [0-9]* ns' <<<"$line" | awk '{print $2}')
+  # WHEN in µs (kN: N periods).
+  local when_us
+  if [[ "$when" == k* ]]; then
+    when_us=$(awk -v n="${when#k}" -v h="${period:-0.001}" 'BEGIN{printf "%.0f", n*h*1e6}')
+  else
+    when_us=$(awk -v w="$when" 'BEGIN{printf "%.0f", w*1e6}')
+  fi
+  # Sleep to tick 0 + WHEN on the wall clock, not for WHEN from now (the polling for the
+  # announcement and the forks above took ms); the clock and the pid are read with builtins
+  # so that nothing forks between the wake-up and the signal.
+  local now_us=${EPOCHREALTIME/./} target_us rem_us
+  if [ -n "$t0" ]; then target_us=$((t0 / 1000 + when_us)); else target_us=$((now_us + when_us)); fi
+  rem_us=$((target_us - now_us))
+  [ "$rem_us" -gt 0 ] || rem_us=0
+  local frac; printf -v frac '%06d' $((rem_us % 1000000))
+  sleep "$((rem_us / 1000000)).$frac"
   [ -f "$out/.stopping" ] && return
-  local p; p=$(role_pid "$name")
-  echo "$(date +%s.%N) $action $name pid=$p" >>"$out/faults.log"
-  echo "launch: fault $spec (pid $p)" >&2
+  local p="" stamp
+  read -r p <"$out/pids/$name.pid"
+  stamp=$EPOCHREALTIME
   case "$action" in
     kill) kill -KILL "$p" ;;
-    freeze) kill -STOP "$p"; sleep "$dur"; kill -CONT "$p" ;;
-    restart) touch "$out/.restart-$name"; kill -TERM "$p" ;;
+    freeze) kill -STOP "$p" ;;
+    restart) : >"$out/.restart-$name"; kill -TERM "$p" ;;
   esac
+  echo "$stamp $action $name pid=$p" >>"$out/faults.log"
+  echo "launch: fault $spec (pid $p)" >&2
+  if [ "$action" = freeze ]; then sleep "$dur"; kill -CONT "$p"; fi
 }
 
 interrupted() {

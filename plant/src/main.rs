@@ -80,11 +80,17 @@ fn run(args: &Args) -> Result<()> {
     let mut monitor_tick: Option<u64> = None;
     let t0_ns = monotonic_ns() + period_ns;
     let mut schedule = Schedule::new(t0_ns, period_ns, rt.catch_up_ticks);
-    // Before tick 0, with its CLOCK_MONOTONIC time: the launcher times its faults from this
-    // line, and a user reading the log sees when the run began.
+    // Before tick 0, with its time on both clocks: the launcher times its faults from the
+    // wall-clock one (a shell has no CLOCK_MONOTONIC), and a user reading the log sees when
+    // the run began.
+    let wall_ns = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    let t0_wall_ns = wall_ns + t0_ns.saturating_sub(monotonic_ns());
     eprintln!(
-        "plant: epoch {epoch}: ticks 0..={last_tick} at {:.0} Hz ({}), tick 0 at {t0_ns} ns",
-        1.0 / config.scenario.period_s,
+        "plant: epoch {epoch}: ticks 0..={last_tick}, period {} s ({}), tick 0 at \
+         monotonic {t0_ns} ns, realtime {t0_wall_ns} ns",
+        config.scenario.period_s,
         if lockstep { "lockstep" } else { "realtime" }
     );
 

@@ -411,7 +411,8 @@ fn fault_test(action: Action, roles: &[&str]) {
         .iter()
         .map(|r| match action {
             Action::Kill => format!("kill:{r}@{t:.3}"),
-            Action::Freeze => format!("freeze:{r}@{t:.3}+{FREEZE_S}"),
+            // The tick form of the same time, so that the suite exercises both.
+            Action::Freeze => format!("freeze:{r}@k{}+{FREEZE_S}", (t * 1000.0).round()),
         })
         .collect();
     let out = launch(&mut run, &config_path, &specs);
