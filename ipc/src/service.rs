@@ -365,7 +365,7 @@ impl LoopNode {
 pub fn cleanup_run(prefix: &str) -> Result<usize, IpcError> {
     let cfg = iceoryx_config(prefix)?;
     let mut alive = 0;
-    let cleaned = sweep_nodes(&cfg, |_| alive += 1)?;
+    let cleaned = sweep_nodes(&cfg, |_, _| alive += 1)?;
     if alive == 0 {
         // SAFETY: no live node of this prefix uses the segment any more (checked just above); it
         // only counts nodes and is recreated by the next node of the prefix.
@@ -375,17 +375,21 @@ pub fn cleanup_run(prefix: &str) -> Result<usize, IpcError> {
     Ok(cleaned)
 }
 
-/// Lists the nodes of a run: calls `on_alive` with each live node's name, removes the
+/// Lists the nodes of a run: calls `on_alive` with each live node's name and id, removes the
 /// resources of dead ones; returns how many dead nodes were cleaned.
 fn sweep_nodes(
     cfg: &iceoryx2::config::Config,
-    mut on_alive: impl FnMut(Option<&str>),
+    mut on_alive: impl FnMut(Option<&str>, NodeId),
 ) -> Result<usize, IpcError> {
     use iceoryx2::node::NodeView;
     let mut cleaned = 0;
     Node::<ipc::Service>::list(cfg, |state| {
         match state {
-            NodeState::Alive(view) => on_alive(view.details().as_ref().map(|d| d.name().as_str())),
+            NodeState::Alive(view) => {
+                // iceoryx2 shows the id only as hex text (its value is crate-private).
+                let id = u128::from_str_radix(&view.id().to_string(), 16).unwrap_or(0);
+                on_alive(view.details().as_ref().map(|d| d.name().as_str()), id);
+            }
             NodeState::Dead(view) => {
                 cleaned += usize::from(view.try_remove_stale_resources().is_ok());
             }
@@ -396,6 +400,9 @@ fn sweep_nodes(
     .map_err(|e| iox("listing nodes", e))?;
     Ok(cleaned)
 }
+
+/// An iceoryx2 node's unique id: a restarted process has a new one.
+pub type NodeId = u128;
 
 /// Liveness of the roles of a run, as iceoryx2 sees their nodes.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -408,18 +415,26 @@ pub struct Liveness {
     pub observer: bool,
     /// A live monitor node exists.
     pub monitor: bool,
+    /// The live node's id per role (plant, controller, observer, monitor), when alive: a
+    /// different id than at the last reading means the process was restarted in between,
+    /// however short its absence.
+    pub node_ids: [Option<NodeId>; 4],
 }
 
 /// Lists the nodes of a run; dead ones are cleaned on the way.
 pub fn liveness(prefix: &str) -> Result<Liveness, IpcError> {
     let cfg = iceoryx_config(prefix)?;
     let mut l = Liveness::default();
-    sweep_nodes(&cfg, |name| match name {
-        Some("plant") => l.plant = true,
-        Some("controller") => l.controller = true,
-        Some("observer") => l.observer = true,
-        Some("monitor") => l.monitor = true,
-        _ => {}
+    sweep_nodes(&cfg, |name, id| {
+        let slot = match name {
+            Some("plant") => (&mut l.plant, 0),
+            Some("controller") => (&mut l.controller, 1),
+            Some("observer") => (&mut l.observer, 2),
+            Some("monitor") => (&mut l.monitor, 3),
+            _ => return,
+        };
+        *slot.0 = true;
+        l.node_ids[slot.1] = Some(id);
     })?;
     Ok(l)
 }

@@ -40,7 +40,7 @@ use std::fmt;
 use adrc_common::config::{Config, Law, Mode};
 use adrc_common::flags;
 use adrc_common::sample::State;
-use adrc_ipc::service::Liveness;
+use adrc_ipc::service::{Liveness, NodeId};
 use serde::{Deserialize, Serialize};
 
 /// Consecutive missed (controller) or degraded (observer) ticks that make a loss.
@@ -156,7 +156,13 @@ pub struct Episode {
 pub struct RoleFaults {
     /// Losses in the order they were seen.
     pub episodes: Vec<Episode>,
-    /// Recoveries after a loss (plant: including every new epoch).
+    /// Episodes that ended with the role working again (a restarted process, or a frozen one
+    /// resumed).
+    pub recoveries: u64,
+    /// New processes of the role seen during the recording: a node found alive again after it
+    /// was found dead, or with another node id than at the last liveness reading (a restart
+    /// faster than the readings); the plant also counts new epochs; a monitor counts itself
+    /// when it continues the run's logs. A frozen process that resumes is not a restart.
     pub restarts: u64,
 }
 
@@ -347,6 +353,12 @@ struct Track {
     bad_since: Option<Point>,
     /// The first tick of the current run of good ticks.
     good_since: Option<Point>,
+    /// The node id of the last liveness reading that saw the role alive.
+    node_id: Option<NodeId>,
+    /// New processes seen by liveness (see [`RoleFaults::restarts`]).
+    new_nodes: u64,
+    /// New epochs (plant only).
+    new_epochs: u64,
 }
 
 impl Track {
@@ -442,6 +454,7 @@ impl FaultDetector {
         track.seen_alive = true;
         match self.newest {
             Some(old) if h.epoch != old.epoch => {
+                track.new_epochs += 1;
                 if !track.open {
                     // Restarted faster than its silence was noticed: a loss and a recovery.
                     self.open(Process::Plant, self.after(&old), How::DeadNode);
@@ -534,6 +547,15 @@ impl FaultDetector {
             (Process::Controller, alive.controller),
             (Process::Observer, alive.observer),
         ] {
+            let id = alive.node_ids[role.index()].filter(|_| up);
+            let t = &mut self.tracks[role.index()];
+            let other_node = matches!((t.node_id, id), (Some(a), Some(b)) if a != b);
+            if up && (other_node || t.node_dead) {
+                t.new_nodes += 1;
+            }
+            if id.is_some() {
+                t.node_id = id;
+            }
             if up {
                 self.node_alive(role);
             } else {
@@ -559,7 +581,14 @@ impl FaultDetector {
     /// The `faults` object, with the run-level counters.
     #[must_use]
     pub fn faults(&self, counters: RunCounters) -> Faults {
-        let role = |r: Process| self.tracks[r.index()].faults.clone();
+        let role = |r: Process| {
+            let t = &self.tracks[r.index()];
+            let mut f = t.faults.clone();
+            // A plant restart shows as a new epoch and as a new node; either may be missed
+            // (two restarts between liveness readings; a restart before the first State).
+            f.restarts += t.new_nodes.max(t.new_epochs);
+            f
+        };
         Faults {
             plant: role(Process::Plant),
             controller: role(Process::Controller),
@@ -731,7 +760,10 @@ impl FaultDetector {
         }
         t.open = false;
         t.node_dead = false;
-        t.faults.restarts += 1;
+        t.faults.recoveries += 1;
+        if role == Process::Monitor {
+            t.faults.restarts += 1;
+        }
         let Some(e) = t.faults.episodes.last_mut() else {
             return;
         };
@@ -802,6 +834,7 @@ mod tests {
             controller: true,
             observer: true,
             monitor: true,
+            node_ids: [Some(1), Some(2), Some(3), Some(4)],
         }
     }
 
@@ -827,6 +860,30 @@ mod tests {
     }
 
     #[test]
+    fn a_new_node_id_is_a_restart_even_between_readings() {
+        let mut d = detector();
+        d.on_state(&state(EPOCH, 0));
+        d.on_liveness(all_alive(), 0);
+        // The controller was killed and restarted within one reading: never seen dead.
+        let mut l = all_alive();
+        l.node_ids[Process::Controller.index()] = Some(99);
+        d.on_liveness(l, 100 * MS);
+        d.on_liveness(l, 200 * MS);
+        // The observer was found dead, then alive again (the same id cannot come back).
+        let mut dead = l;
+        dead.observer = false;
+        dead.node_ids[Process::Observer.index()] = None;
+        d.on_liveness(dead, 300 * MS);
+        let mut back = l;
+        back.node_ids[Process::Observer.index()] = Some(100);
+        d.on_liveness(back, 400 * MS);
+        let f = d.faults(RunCounters::default());
+        assert_eq!(f.controller.restarts, 1);
+        assert_eq!(f.observer.restarts, 1);
+        assert_eq!(f.plant.restarts, 0);
+    }
+
+    #[test]
     fn a_controller_gap_is_one_episode_with_the_right_ticks() {
         let mut d = detector();
         let gap: Vec<u64> = (3000..3412).collect();
@@ -840,7 +897,9 @@ mod tests {
         assert_eq!(e[0].recovered_t_s, Some(3.412));
         assert!((e[0].outage_s.unwrap() - 0.412).abs() < 1e-9);
         let f = d.faults(RunCounters::default());
-        assert_eq!(f.controller.restarts, 1);
+        // Seen in the data only: a recovery; whether the process was restarted, only liveness
+        // can tell.
+        assert_eq!((f.controller.recoveries, f.controller.restarts), (1, 0));
         assert!(f.plant.episodes.is_empty() && f.observer.episodes.is_empty());
         let events: Vec<String> = d.take_events().iter().map(ToString::to_string).collect();
         assert_eq!(
@@ -919,7 +978,8 @@ mod tests {
         assert_eq!(e.len(), 1, "{e:?}");
         assert_eq!(ticks(&e[0]), (5000, Some(5060)));
         assert_eq!(e[0].how, How::Silent);
-        assert_eq!(d.faults(RunCounters::default()).observer.restarts, 1);
+        let f = d.faults(RunCounters::default());
+        assert_eq!((f.observer.recoveries, f.observer.restarts), (1, 0));
         assert!(episodes(&d, Process::Controller).len() <= 1);
     }
 
@@ -1009,7 +1069,11 @@ mod tests {
         let f = d.faults(RunCounters::default());
         assert_eq!(ticks(&f.plant.episodes[0]), (101, Some(101)));
         assert!((f.plant.episodes[0].outage_s.unwrap() - 0.3).abs() < 1e-9);
-        assert_eq!(f.plant.restarts, 1);
+        assert_eq!(
+            (f.plant.recoveries, f.plant.restarts),
+            (1, 0),
+            "a resumed plant is not a restarted one"
+        );
         let events: Vec<String> = d.take_events().iter().map(ToString::to_string).collect();
         assert_eq!(
             events,

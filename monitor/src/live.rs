@@ -305,9 +305,10 @@ fn fault_lines(faults: &Faults) -> String {
             })
             .collect();
         out += &format!(
-            "  {:<15} lost {}x, restarts {}: {}\n",
+            "  {:<15} lost {}x, recovered {}x, restarted {}x: {}\n",
             role.name(),
             f.episodes.len(),
+            f.recoveries,
             f.restarts,
             episodes.join(", ")
         );
@@ -1803,11 +1804,13 @@ mod tests {
         assert_eq!(f.controller.episodes.len(), 1);
         let e = f.controller.episodes[0];
         assert_eq!((e.lost_tick, e.recovered_tick), (10, Some(15)));
-        assert_eq!(f.controller.restarts, 1);
+        assert_eq!((f.controller.recoveries, f.controller.restarts), (1, 0));
         assert_eq!((f.deadline_misses, f.ticks_without_torque), (5, 5));
         assert_eq!(s.deadline_misses, 5);
         assert!(
-            report(&s).contains("  controller      lost 1x, restarts 1: ticks 10-15 (silent)\n"),
+            report(&s).contains(
+                "  controller      lost 1x, recovered 1x, restarted 0x: ticks 10-15 (silent)\n"
+            ),
             "{}",
             report(&s)
         );
