@@ -12,8 +12,8 @@
 //!   `Torque(k)` in time); recovered at the first tick answered again;
 //! * **observer** (law `adrc` only, the law taken from `Torque.law`): lost at the first tick of a
 //!   run of at least [`LOSS_RUN_TICKS`] `DEGRADED` torques (ticks without a torque neither extend
-//!   nor break the run, nor do ticks on which the plant was catching up after a freeze, more than
-//!   [`CATCH_UP_TICKS`] periods late), recovered at the first torque that is not degraded. A
+//!   nor break the run, nor do ticks on which the plant woke more than [`CATCH_UP_TICKS`]
+//!   periods late), recovered at the first torque that is not degraded. A
 //!   degraded run that starts right after such ticks (the controller came back, the plant
 //!   restarted or caught up: the observer must warm up or catch up too) counts only once it is
 //!   longer than [`rejoin_ticks`];
@@ -45,8 +45,10 @@ use serde::{Deserialize, Serialize};
 
 /// Consecutive missed (controller) or degraded (observer) ticks that make a loss.
 pub const LOSS_RUN_TICKS: u64 = 3;
-/// A plant that woke this many periods late on a tick is catching up (after a freeze: it runs
-/// the ticks it owes as fast as the loop answers, and the observer may fall behind).
+/// A plant that woke this many periods late on a tick is catching up: after a delay of up to
+/// `runtime.catch_up_ticks` it runs the ticks it owes back to back, after a longer one (a
+/// freeze) it restarts its schedule at the late tick; either way the observer's estimate for
+/// that tick may come late, which says nothing about the observer.
 pub const CATCH_UP_TICKS: u64 = 5;
 /// Wall time without a new State after which the plant is lost, ns.
 pub const PLANT_SILENCE_NS: u64 = 50_000_000;

@@ -29,8 +29,9 @@ fn run(args: &Args) -> Result<()> {
     let rt = &config.runtime;
     warn_all("observer", &sched::apply(&rt.observer));
     let node = LoopNode::new(&args.common.prefix, Role::Observer, &config)?;
-    // Deeper than a hold: after a stall the plant catches up on missed ticks back to back, and
-    // an overflow here would throw the ESO's estimate away (it re-initialises on a gap).
+    // Deeper than a hold and than the plant's catch-up (up to `catch_up_ticks` ticks back to
+    // back after a short stall): an overflow here would throw the ESO's estimate away (it
+    // re-initialises on a gap).
     let torque_queue = MIN_TORQUE_QUEUE.max(2 * rt.hold_ticks as usize);
     let torques = node.inbox::<Torque>(
         Stream::Torque,
