@@ -32,7 +32,9 @@ fn run(args: &Args) -> Result<()> {
     // Deeper than a hold and than the plant's catch-up (up to `catch_up_ticks` ticks back to
     // back after a short stall): an overflow here would throw the ESO's estimate away (it
     // re-initialises on a gap).
-    let torque_queue = MIN_TORQUE_QUEUE.max(2 * rt.hold_ticks as usize);
+    let torque_queue = MIN_TORQUE_QUEUE
+        .max(2 * rt.hold_ticks as usize)
+        .max(2 * rt.catch_up_ticks as usize);
     let torques = node.inbox::<Torque>(
         Stream::Torque,
         torque_queue,
