@@ -91,7 +91,8 @@ supervise() { # name args...
     "$bin_dir/$name" "$@" >>"$out/logs/$name.log" 2>&1 &
     p=$!
     echo "$p" >"$out/pids/$name.pid"
-    wait "$p"; rc=$?
+    # (stderr: bash would report "Killed" itself; the status line below says it)
+    wait "$p" 2>/dev/null; rc=$?
     [ -f "$out/.stopping" ] && exit "$rc"
     if [ -f "$out/.restart-$name" ]; then
       rm -f "$out/.restart-$name"
