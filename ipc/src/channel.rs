@@ -3,6 +3,7 @@
 //! Every wait is bounded by a deadline, and after every wake-up the subscriber is polled again:
 //! a lost wake-up costs at most one wait slice, never a hang (DESIGN §4).
 
+use std::cell::Cell;
 use std::fmt::Debug;
 use std::time::Duration;
 
@@ -22,12 +23,20 @@ use crate::service::{iox, IpcError, Role};
 /// The longest a blocking wait sleeps before re-checking, ns: bounds a lost wake-up and lets the
 /// caller notice a termination request.
 const MAX_BLOCK_NS: u64 = 50_000_000;
-/// Poll interval of a block-strategy wait without an event listener, ns.
+/// Poll interval of a block-strategy wait without an event listener (an idle process whose
+/// publisher does not notify), ns: the first sample after a pause is seen within this.
 const IDLE_POLL_NS: u64 = 100_000;
+/// After this long without a sample on the inbox, the polls are [`DEEP_IDLE_POLL_NS`] apart:
+/// each poll is a timer wake-up (≈ 15 µs of CPU on this VM), so 100 µs polls cost 14–17 % of a
+/// core, 400 µs ones 5.5–6.5 % (tests/tests/faults.rs measures both).
+const DEEP_IDLE_AFTER_NS: u64 = 1_000_000_000;
+/// Poll interval once deeply idle, ns: under the plant's default deadline (h/2 = 0.5 ms at
+/// 1 kHz), so that even then a returning plant's first State is answered before the next one.
+const DEEP_IDLE_POLL_NS: u64 = 400_000;
 
 /// After this long without input a process stops spinning or yielding and sleeps between
 /// polls instead (DESIGN §5: controller and observer wait with bounded CPU while the plant is
-/// gone). The first sample after the pause is still seen within ~0.1 ms.
+/// gone). The first sample after the pause is still seen within 0.1 ms (0.4 ms after 1 s).
 pub const IDLE_AFTER_NS: u64 = 100_000_000;
 
 /// The strategy to wait with, given when the last input arrived: the configured one, or
@@ -104,6 +113,8 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Outbox<T> {
 pub struct Inbox<T: Debug + Copy + ZeroCopySend + 'static> {
     subscriber: Subscriber<ipc::Service, T, ()>,
     listener: Option<Listener<ipc::Service>>,
+    /// When the last sample was received (or the inbox created), CLOCK_MONOTONIC ns.
+    last_sample_ns: Cell<u64>,
 }
 
 impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
@@ -114,13 +125,17 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
         Inbox {
             subscriber,
             listener,
+            last_sample_ns: Cell::new(monotonic_ns()),
         }
     }
 
     /// The oldest queued sample, if any; never blocks.
     pub fn try_recv(&self) -> Result<Option<T>, IpcError> {
         match self.subscriber.receive() {
-            Ok(Some(sample)) => Ok(Some(*sample.payload())),
+            Ok(Some(sample)) => {
+                self.last_sample_ns.set(monotonic_ns());
+                Ok(Some(*sample.payload()))
+            }
             Ok(None) => Ok(None),
             Err(e) => Err(iox("receiving a sample", e)),
         }
@@ -180,7 +195,13 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
             },
             // No listener (the publisher does not notify): sleep a slice instead of spinning.
             None => {
-                std::thread::sleep(Duration::from_nanos(timeout_ns.min(IDLE_POLL_NS)));
+                let idle_ns = monotonic_ns().saturating_sub(self.last_sample_ns.get());
+                let poll_ns = if idle_ns > DEEP_IDLE_AFTER_NS {
+                    DEEP_IDLE_POLL_NS
+                } else {
+                    IDLE_POLL_NS
+                };
+                std::thread::sleep(Duration::from_nanos(timeout_ns.min(poll_ns)));
                 Ok(())
             }
         }

@@ -52,11 +52,11 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Duration;
 
-use adrc_common::config::{Config, Mode};
+use adrc_common::config::{Config, Law, Mode};
 use serde_json::Value;
 use support::{
     attitude_errors, csv_rows, flag, fnv1a, machine_serial, read_json, read_ticks, scenario,
-    wait_for_other_loops, Run, TickRow, XorShift,
+    start_loop, wait_for_other_loops, Run, TickRow, XorShift,
 };
 
 /// Horizon of every run, s.
@@ -980,6 +980,104 @@ fn sigkill_of_controller_and_observer_at_once() {
 
 /// The recovery rule on synthetic rows: an excursion that a later, separate episode explains is
 /// excused (unless strict); an unexplained one moves the recovery past it.
+/// DESIGN §5: while the plant is gone, controller and observer wait with bounded CPU, and they
+/// resync on the restarted plant's epoch. Both wait with `yield` by default (a polling loop
+/// that owns its core while samples come, ≈ 95 % of a core, printed as the baseline); 100 ms
+/// after the last sample they fall back to sleeping polls 100 µs apart (adrc-ipc's
+/// `idle_aware`, measured 14–17 % of a core: each poll is a timer wake-up), after 1 s to polls
+/// 400 µs apart (measured 5.5–6.5 %, see the printed line). The bounds, 40 % and 15 %, are
+/// about 2.5× those; a busy machine gives a process less CPU time, not more.
+#[test]
+fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
+    let _serial = machine_serial();
+    let mut run = Run::new("idle-cpu");
+    let others = wait_for_other_loops(&run.prefix, OTHERS_WAIT);
+    if !others.is_empty() {
+        eprintln!("note: other loops share this machine's 2 vCPUs during the run: {others:?}");
+    }
+    let config = run.write_config("config.toml", &scenario(3.0, Mode::Realtime));
+    let out = run.path("loop");
+    start_loop(&mut run, &config, Mode::Realtime, Law::Adrc, &out);
+    let window = Duration::from_secs(2);
+    let cpu = |run: &Run, f: &dyn Fn()| -> [f64; 2] {
+        let before = [run.cpu_seconds("controller"), run.cpu_seconds("observer")];
+        f();
+        let after = [run.cpu_seconds("controller"), run.cpu_seconds("observer")];
+        [0, 1].map(|i| (after[i] - before[i]) / window.as_secs_f64())
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    let running = cpu(&run, &|| std::thread::sleep(window));
+    run.kill("plant");
+    // The first second: polls 100 µs apart (a returning plant is answered at once).
+    let shallow_window = Duration::from_millis(800);
+    std::thread::sleep(Duration::from_millis(150));
+    let shallow = cpu(&run, &|| std::thread::sleep(shallow_window))
+        .map(|c| c * window.as_secs_f64() / shallow_window.as_secs_f64());
+    // Then 400 µs apart.
+    std::thread::sleep(Duration::from_millis(150));
+    let idle = cpu(&run, &|| std::thread::sleep(window));
+    eprintln!(
+        "measured: CPU share of a core, controller / observer: {:.1} % / {:.1} % while the plant \
+         ran, {:.1} % / {:.1} % in the first second it was gone, {:.1} % / {:.1} % after",
+        running[0] * 100.0,
+        running[1] * 100.0,
+        shallow[0] * 100.0,
+        shallow[1] * 100.0,
+        idle[0] * 100.0,
+        idle[1] * 100.0
+    );
+    for (who, first, after) in [
+        ("controller", shallow[0], idle[0]),
+        ("observer", shallow[1], idle[1]),
+    ] {
+        assert!(
+            first < 0.40 && after < 0.15,
+            "the {who} used {:.0} % of a core in the first second the plant was gone and {:.0} % \
+             after (bounds 40 % and 15 %)",
+            first * 100.0,
+            after * 100.0
+        );
+    }
+    // A new plant: a new epoch, which both follow from its first ticks.
+    run.spawn(
+        "plant-2",
+        &support::bin("plant"),
+        [
+            OsString::from("--config"),
+            config.clone().into(),
+            "--prefix".into(),
+            run.prefix.clone().into(),
+            "--mode".into(),
+            "realtime".into(),
+        ],
+    );
+    run.expect_success("plant-2", Duration::from_secs(30));
+    run.expect_success("monitor", Duration::from_secs(30));
+    for p in ["controller", "observer"] {
+        run.terminate(p);
+        run.expect_success(p, Duration::from_secs(10));
+    }
+    let rows = read_ticks(&out.join("ticks.csv"));
+    let second: Vec<&TickRow> = rows.iter().filter(|r| r.segment == 1).collect();
+    assert_eq!(
+        second.iter().map(|r| r.tick).collect::<Vec<_>>(),
+        (0..=3000).collect::<Vec<_>>(),
+        "the new plant's run is in ticks.csv, every tick"
+    );
+    let without: Vec<u64> = second
+        .iter()
+        .filter(|r| r.tick < STARTUP_TICKS && !r.has_torque())
+        .map(|r| r.tick)
+        .collect();
+    assert!(
+        without.is_empty(),
+        "no torque for the new epoch's ticks {without:?}: the controller did not resync"
+    );
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(u64_of(&summary, "plant_restarts"), 1, "{summary:#}");
+    run.finish();
+}
+
 #[test]
 fn recovery_rule_excuses_only_excursions_a_later_episode_explains() {
     let row = |tick: u64, qv: f64, bad: bool| TickRow {

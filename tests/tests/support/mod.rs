@@ -404,6 +404,34 @@ impl Run {
         }
     }
 
+    /// Sends SIGKILL to `name` and reaps it (an injected fault: its death is expected).
+    pub fn kill(&mut self, name: &str) {
+        let i = self.index(name);
+        if self.procs[i].poll().is_none() {
+            let _ = self.procs[i].child.kill();
+            let status = self.procs[i].child.wait().ok();
+            self.procs[i].status = status;
+        }
+        self.procs[i].settled = true;
+    }
+
+    /// CPU time `name` has used so far (user + system, from `/proc/<pid>/stat`), s.
+    #[must_use]
+    pub fn cpu_seconds(&self, name: &str) -> f64 {
+        let pid = self.procs[self.index(name)].child.id();
+        let stat = fs::read_to_string(format!("/proc/{pid}/stat"))
+            .unwrap_or_else(|e| panic!("cannot read /proc/{pid}/stat of {name}: {e}"));
+        // The fields after "(comm) ": state is the first, utime the 12th, stime the 13th.
+        let fields: Vec<&str> = stat[stat.rfind(')').map_or(0, |i| i + 2)..]
+            .split_whitespace()
+            .collect();
+        let ticks: u64 =
+            fields[11].parse::<u64>().unwrap_or(0) + fields[12].parse::<u64>().unwrap_or(0);
+        // SAFETY: sysconf has no preconditions.
+        let per_s = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1);
+        ticks as f64 / per_s as f64
+    }
+
     /// True while `name` is running.
     pub fn running(&mut self, name: &str) -> bool {
         let i = self.index(name);
