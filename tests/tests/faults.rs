@@ -980,6 +980,63 @@ fn sigkill_of_controller_and_observer_at_once() {
 
 /// The recovery rule on synthetic rows: an excursion that a later, separate episode explains is
 /// excused (unless strict); an unexplained one moves the recovery past it.
+/// `--fault restart:NAME@T` restarts a process whatever the restart policy says: under the
+/// launcher's default `--restart never` the controller is stopped (SIGTERM) at tick ≈2000 and
+/// started again at once; the launcher exits 0, `pids/controller.pid` names the new process,
+/// and the monitor records one loss, one recovery and one restart of the controller.
+#[test]
+fn an_injected_restart_restarts_under_the_default_policy() {
+    let _serial = machine_serial();
+    let mut run = Run::new("restart-controller");
+    let others = wait_for_other_loops(&run.prefix, OTHERS_WAIT);
+    if !others.is_empty() {
+        eprintln!("note: other loops share this machine's 2 vCPUs during the run: {others:?}");
+    }
+    let config_path = run.write_config("config.toml", &fault_config());
+    let out = run.launch(
+        &config_path,
+        vec!["--fault".into(), "restart:controller@k2000".into()],
+        RUN_TIMEOUT,
+        "launch.sh --fault restart:controller@k2000",
+    );
+    let log = std::fs::read_to_string(out.join("faults.log")).unwrap_or_default();
+    let stopped = log
+        .lines()
+        .find(|l| l.contains(" restart controller pid="))
+        .and_then(|l| l.rsplit("pid=").next())
+        .map(|p| p.trim().to_string())
+        .unwrap_or_else(|| panic!("faults.log does not record the restart:\n{log}"));
+    let current = std::fs::read_to_string(out.join("pids/controller.pid"))
+        .unwrap_or_default()
+        .trim()
+        .to_string();
+    assert!(
+        !current.is_empty() && current != stopped,
+        "pids/controller.pid holds {current:?}, the stopped controller was {stopped}"
+    );
+    let summary = read_json(&out.join("summary.json"));
+    let faults = summary.get("faults").expect("summary.json has faults");
+    let eps = episodes(faults, "controller");
+    let recoveries = role_count(faults, "controller", "recoveries");
+    let restarts = role_count(faults, "controller", "restarts");
+    eprintln!(
+        "measured: restart-controller episodes={eps:?} recoveries={recoveries} \
+         restarts={restarts} deadline_misses={} failsafe_ticks={}",
+        u64_of(&summary, "deadline_misses"),
+        u64_of(&summary, "failsafe_ticks")
+    );
+    assert!(
+        eps.len() == 1 && eps[0].lost.abs_diff(2000) <= 50 && eps[0].recovered.is_some(),
+        "one controller episode near tick 2000, recovered: {eps:?}"
+    );
+    assert_eq!((recoveries, restarts), (1, 1), "{faults:#}");
+    assert_eq!(u64_of(&summary, "torque_bound_violations"), 0);
+    let rows = read_ticks(&out.join("ticks.csv"));
+    let qv_end = attitude_errors(&rows).last().copied().unwrap_or(f64::NAN);
+    assert!(qv_end < QV_LIMIT, "|q̃_v| at the end is {qv_end:.3e}");
+    run.finish();
+}
+
 /// DESIGN §5: while the plant is gone, controller and observer wait with bounded CPU, and they
 /// resync on the restarted plant's epoch. Both wait with `yield` by default (a polling loop
 /// that owns its core while samples come, ≈ 95 % of a core, printed as the baseline); 100 ms
