@@ -59,12 +59,14 @@ fn run(args: &Args) -> Result<()> {
     let mut rec = Recorder::new(&config);
     if resumed {
         // The summary covers the whole run: what the earlier monitor wrote first.
+        let started = Instant::now();
         let replayed = replay_run_logs(out, &mut rec)
             .with_context(|| format!("cannot read the logs in {}", out.display()))?;
         eprintln!(
             "monitor: warning: continuing the logs already in {} ({replayed} rows read back \
-             into the summary)",
-            out.display()
+             into the summary in {:.1} ms)",
+            out.display(),
+            started.elapsed().as_secs_f64() * 1e3
         );
         // A restarted monitor: it was gone from the file's last tick on.
         let ticks = out.join(TICKS_FILE);
@@ -80,7 +82,8 @@ fn run(args: &Args) -> Result<()> {
     let (mut last_status, mut last_flush) = (Instant::now(), Instant::now());
     let mut last_liveness: Option<Instant> = None;
     let mut alive = Err("not read yet".to_string());
-    let mut rows_at_status = 0;
+    // Rows read back from an earlier monitor are not part of this one's rate.
+    let mut rows_at_status = rec.rows();
     let mut grace = 0;
     let mut batch = Drain::default();
     let outcome = loop {
