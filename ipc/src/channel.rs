@@ -27,8 +27,8 @@ const MAX_BLOCK_NS: u64 = 50_000_000;
 /// publisher does not notify), ns: the first sample after a pause is seen within this.
 const IDLE_POLL_NS: u64 = 100_000;
 /// After this long without a sample on the inbox, the polls are [`DEEP_IDLE_POLL_NS`] apart:
-/// each poll is a timer wake-up (≈ 15 µs of CPU on this VM), so 100 µs polls cost 14–17 % of a
-/// core, 400 µs ones 5.5–6.5 % (tests/tests/faults.rs measures both).
+/// each poll is a timer wake-up (≈ 15 µs of CPU on this VM), so 100 µs polls cost 11–17 % of a
+/// core, 400 µs ones 5–8 % (tests/tests/faults.rs measures both).
 const DEEP_IDLE_AFTER_NS: u64 = 1_000_000_000;
 /// Poll interval once deeply idle, ns: under the plant's default deadline (h/2 = 0.5 ms at
 /// 1 kHz), so that even then a returning plant's first State is answered before the next one.

@@ -1041,9 +1041,9 @@ fn an_injected_restart_restarts_under_the_default_policy() {
 /// resync on the restarted plant's epoch. Both wait with `yield` by default (a polling loop
 /// that owns its core while samples come, ≈ 95 % of a core, printed as the baseline); 100 ms
 /// after the last sample they fall back to sleeping polls 100 µs apart (adrc-ipc's
-/// `idle_aware`, measured 14–17 % of a core: each poll is a timer wake-up), after 1 s to polls
-/// 400 µs apart (measured 5.5–6.5 %, see the printed line). The bounds, 40 % and 15 %, are
-/// about 2.5× those; a busy machine gives a process less CPU time, not more.
+/// `idle_aware`, measured 11–17 % of a core: each poll is a timer wake-up), after 1 s to polls
+/// 400 µs apart (measured 5–8 %, see the printed line). The bounds, 40 % and 15 %, are
+/// about twice the highest; a busy machine gives a process less CPU time, not more.
 #[test]
 fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
     let _serial = machine_serial();
