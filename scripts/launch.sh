@@ -62,7 +62,15 @@ for f in "${faults[@]+"${faults[@]}"}"; do
      "$f" =~ ^freeze:(plant|controller|observer|monitor)@${when_re}\+[0-9]+(\.[0-9]+)?$ ]] ||
     die "bad --fault '$f': use kill:NAME@WHEN, freeze:NAME@WHEN+D or restart:NAME@WHEN (NAME: plant, controller, observer, monitor; WHEN: T seconds or kN for tick N; D in s)"
 done
-[ -n "$out" ] || out="$here/runs/$(date +%Y%m%d-%H%M%S)-$mode"
+if [ -z "$out" ]; then
+  out="$here/runs/$(date +%Y%m%d-%H%M%S)-$mode"
+  n=2; base=$out
+  while [ -e "$out" ]; do out="$base-$n"; n=$((n + 1)); done
+elif [ -e "$out/ticks.csv" ]; then
+  # A monitor continues the ticks.csv it finds (that is how a restarted monitor resumes a
+  # run); a new run must not be appended to an old one.
+  die "$out already holds a run (ticks.csv); choose another --out or remove it"
+fi
 
 if [ "$build" = 1 ]; then
   echo "launch: building release binaries" >&2

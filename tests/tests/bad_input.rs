@@ -504,6 +504,44 @@ fn bad_config_files_give_one_clear_error_and_leave_nothing_behind() {
     run.finish();
 }
 
+/// A new run is never appended to an old one: `scripts/launch.sh --out DIR` where DIR holds a
+/// `ticks.csv` is refused (exit 2) before anything starts, and the old run is untouched. (A
+/// monitor does continue a `ticks.csv`: that is how a restarted monitor resumes its run.)
+#[test]
+fn the_launcher_refuses_to_append_a_new_run_to_an_old_one() {
+    let _serial = machine_serial();
+    let mut run = Run::new("old-run");
+    let out = run.path("old");
+    std::fs::create_dir_all(&out).expect("create the old run directory");
+    let old = format!("{}\n0,0.0\n", adrc_monitor::record::CSV_HEADER);
+    std::fs::write(out.join("ticks.csv"), &old).expect("write the old ticks.csv");
+    let args: Vec<OsString> = vec![
+        "--out".into(),
+        out.clone().into(),
+        "--prefix".into(),
+        run.prefix.clone().into(),
+        "--bin-dir".into(),
+        support::bin_dir().into(),
+        "--no-figures".into(),
+    ];
+    let script = support::workspace_dir().join("scripts/launch.sh");
+    let status = run.run_tool("launch", &script, args, QUICK_TIMEOUT);
+    let stderr = run.stderr("launch");
+    assert_eq!(status.code(), Some(2), "{}: {stderr}", describe(status));
+    assert!(
+        stderr.contains("already holds a run (ticks.csv); choose another --out or remove it"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("ticks.csv")).unwrap_or_default(),
+        old,
+        "the old run's ticks.csv changed"
+    );
+    let left = leftover_files(&run.prefix);
+    assert!(left.is_empty(), "iceoryx2 files left: {left:#?}");
+    run.finish();
+}
+
 /// `scripts/launch.sh` with `bad` validates it once, before starting anything: exit 2, the
 /// plant's one error line and the launcher's, no run directory, no iceoryx2 file.
 fn launcher_refuses_leaving_nothing_behind(run: &mut Run, bad: &BadConfig) {
