@@ -25,7 +25,8 @@ bin_dir="$here/target/release"
 build=1
 figures=1
 restart=never
-restart_delay=0.5
+# systemd's RestartSec default: at 1 kHz every 0.1 s without a controller is 100 ticks without torque.
+restart_delay=0.1
 max_restarts=5
 faults=()
 
