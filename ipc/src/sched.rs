@@ -47,6 +47,23 @@ pub fn apply(config: &ProcessConfig) -> Vec<String> {
     warnings
 }
 
+/// Lowers the calling thread to the weakest CFS share (nice 19), for background work that
+/// shares a CPU with the loop; returns a warning if the kernel refused.
+pub fn background_thread() -> Option<String> {
+    // SAFETY: gettid and setpriority have no preconditions; PRIO_PROCESS with a thread id
+    // applies to that thread only on Linux.
+    let rc = unsafe {
+        let tid = libc::gettid();
+        libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 19)
+    };
+    (rc != 0).then(|| {
+        format!(
+            "cannot lower a background thread's priority ({})",
+            std::io::Error::last_os_error()
+        )
+    })
+}
+
 /// Gives up the CPU to another runnable thread (the `yield` wait strategy).
 pub fn yield_now() {
     // SAFETY: sched_yield has no preconditions.

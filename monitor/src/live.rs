@@ -316,21 +316,48 @@ fn fault_lines(faults: &Faults) -> String {
     out
 }
 
+/// The byte lengths of `dir`'s `ticks.csv` and `timing.csv` when [`RunLogs::open`] continued
+/// them: what an earlier monitor wrote, before this one appends.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct EarlierLogs {
+    /// `ticks.csv`, bytes.
+    pub ticks_len: u64,
+    /// `timing.csv`, bytes.
+    pub timing_len: u64,
+}
+
+impl EarlierLogs {
+    /// The lengths of the two files in `dir` now (0 for a missing file).
+    pub fn measure(dir: &Path) -> io::Result<EarlierLogs> {
+        let len = |name: &str| match std::fs::metadata(dir.join(name)) {
+            Ok(m) => Ok(m.len()),
+            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(0),
+            Err(e) => Err(e),
+        };
+        Ok(EarlierLogs {
+            ticks_len: len(TICKS_FILE)?,
+            timing_len: len(TIMING_FILE)?,
+        })
+    }
+}
+
 /// Feeds the rows an earlier monitor wrote to `dir`'s `ticks.csv` (with their `timing.csv`
-/// rows) to `rec` ([`Recorder::replay_row`]); returns how many. The files are read as
-/// [`RunLogs::open`] left them (complete lines only). The two files are joined on (plant run,
+/// rows) to `rec` ([`Recorder::replay_row`]); returns how many. Only the first `earlier`
+/// bytes of each file are read, so this may run while this monitor appends (the files as
+/// [`RunLogs::open`] left them: complete lines only). The two files are joined on (plant run,
 /// tick), a plant run starting wherever the ticks go back: a SIGKILL can cut them at
 /// different rows, so they need not hold the same ones.
-pub fn replay_run_logs(dir: &Path, rec: &mut Recorder) -> io::Result<u64> {
-    use std::io::BufRead;
-    let open = |name: &str| -> io::Result<Option<io::Lines<io::BufReader<File>>>> {
+pub fn replay_run_logs(dir: &Path, earlier: EarlierLogs, rec: &mut Recorder) -> io::Result<u64> {
+    use std::io::{BufRead, Read};
+    type Lines = io::Lines<io::BufReader<io::Take<File>>>;
+    let open = |name: &str, len: u64| -> io::Result<Option<Lines>> {
         match File::open(dir.join(name)) {
-            Ok(f) => Ok(Some(io::BufReader::new(f).lines())),
+            Ok(f) => Ok(Some(io::BufReader::new(f.take(len)).lines())),
             Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
             Err(e) => Err(e),
         }
     };
-    let Some(ticks) = open(TICKS_FILE)? else {
+    let Some(ticks) = open(TICKS_FILE, earlier.ticks_len)? else {
         return Ok(0);
     };
     // (plant run, tick) of a sequence of rows.
@@ -345,7 +372,7 @@ pub fn replay_run_logs(dir: &Path, rec: &mut Recorder) -> io::Result<u64> {
             (self.1, tick)
         }
     }
-    let mut timing = open(TIMING_FILE)?;
+    let mut timing = open(TIMING_FILE, earlier.timing_len)?;
     let mut timing_runs = Runs::default();
     let mut next_timing: Option<((u64, u64), TimingRow)> = None;
     let mut ticks_runs = Runs::default();
@@ -492,6 +519,21 @@ pub struct Histograms {
 }
 
 impl Histograms {
+    /// Adds every value of `other`'s histograms to this one's.
+    pub fn merge(&mut self, other: &Histograms) {
+        for (mine, theirs) in [
+            (&mut self.loop_latency, &other.loop_latency),
+            (&mut self.state_hop, &other.state_hop),
+            (&mut self.torque_hop, &other.torque_hop),
+            (&mut self.controller_compute, &other.controller_compute),
+            (&mut self.observer_compute, &other.observer_compute),
+            (&mut self.estimate_age, &other.estimate_age),
+            (&mut self.tick_lateness, &other.tick_lateness),
+        ] {
+            mine.merge(theirs);
+        }
+    }
+
     /// Each histogram with the name of its file in a run directory.
     #[must_use]
     pub fn files(&self) -> [(&'static str, &LatencyHistogram); 7] {
@@ -775,13 +817,33 @@ impl Recorder {
         verdict
     }
 
+    /// A monitor continuing a run whose files end at tick `last_tick`: the ticks between
+    /// that one and the first State this monitor receives count as lost (a lower tick: the
+    /// plant restarted meanwhile). For [`Recorder::merge_earlier`], which brings in the rows
+    /// themselves; [`Recorder::replay_row`] sets it on its own.
+    pub fn resume_after(&mut self, last_tick: u64) {
+        self.replayed_tick = Some(last_tick);
+    }
+
+    /// Takes in `earlier`, a recorder that read this run's earlier rows back
+    /// ([`replay_run_logs`]) while this one recorded on: its summary, histograms, rows, lost
+    /// ticks and plant restarts.
+    pub fn merge_earlier(&mut self, earlier: &Recorder) {
+        self.summary.merge_earlier(&earlier.summary);
+        self.hist.merge(&earlier.hist);
+        self.rows += earlier.rows;
+        self.lost_ticks += earlier.lost_ticks;
+        self.plant_restarts += earlier.plant_restarts;
+    }
+
     /// Takes a row that an earlier monitor of this run wrote (a restarted monitor re-reads
     /// `ticks.csv` and `timing.csv` before it records on), so that the summary covers the
     /// whole run, not only this monitor's lifetime: the ISE, |q̃_v|, the largest torque and
     /// its bound, the flag counters, rows without torque, plant restarts (ticks starting
     /// over), lost ticks (gaps) and the timing histograms. What the files do not hold is not
     /// restored: the applied-torque check, the observer's compute times and the earlier
-    /// monitor's own rejections and fault episodes. Call before the first live sample.
+    /// monitor's own rejections and fault episodes. Use a recorder of its own that then goes into
+    /// [`Recorder::merge_earlier`], or call before the first live sample.
     pub fn replay_row(&mut self, record: &TickRecord, timing: Option<&TimingRow>) {
         if let Some(prev) = self.replayed_tick {
             if record.tick <= prev {
@@ -1712,12 +1774,19 @@ mod tests {
         let text = std::fs::read_to_string(&timing).unwrap();
         let kept: Vec<&str> = text.lines().take(1 + 7).collect();
         std::fs::write(&timing, kept.join("\n") + "\n").unwrap();
-        // The restarted one reads both files back, then records 15..=20.
-        let (_logs, resumed) = RunLogs::open(&dir).unwrap();
+        // The restarted one records 15..=20, appending, while a second recorder reads the
+        // earlier rows back (only those: the files as they were when it continued them).
+        let (mut logs, resumed) = RunLogs::open(&dir).unwrap();
         assert!(resumed);
+        let lens = EarlierLogs::measure(&dir).unwrap();
         let mut second = Recorder::new(&c).with_join_window(1);
-        assert_eq!(replay_run_logs(&dir, &mut second).unwrap(), 10);
-        live(&mut second, 15..=20);
+        let (last, _) = last_row(&dir.join(TICKS_FILE)).unwrap().unwrap();
+        second.resume_after(last);
+        logs.write(&live(&mut second, 15..=20)).unwrap();
+        logs.flush().unwrap();
+        let mut earlier = Recorder::new(&c);
+        assert_eq!(replay_run_logs(&dir, lens, &mut earlier).unwrap(), 10);
+        second.merge_earlier(&earlier);
         second.finish();
         let (a, b) = (whole.summary(), second.summary());
         assert_eq!(b.ticks, 16);
@@ -1733,9 +1802,19 @@ mod tests {
         ] {
             assert_eq!(x, y);
         }
-        assert_eq!(a.ise_beta.to_bits(), b.ise_beta.to_bits());
-        assert_eq!(a.ise_omega_e, b.ise_omega_e);
+        // Two partial sums added: equal up to rounding.
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * x.abs().max(y.abs());
+        assert!(
+            close(a.ise_beta, b.ise_beta),
+            "{} {}",
+            a.ise_beta,
+            b.ise_beta
+        );
+        for i in 0..3 {
+            assert!(close(a.ise_omega_e[i], b.ise_omega_e[i]));
+        }
         assert_eq!(a.max_abs_torque_nm, b.max_abs_torque_nm);
+        assert_eq!(a.qv_norm_at_0_5s, b.qv_norm_at_0_5s);
         assert_eq!(a.qv_norm_final.to_bits(), b.qv_norm_final.to_bits());
         // Timing of the 7 rows timing.csv kept, plus the 6 live ones.
         assert_eq!(second.histograms().tick_lateness.count(), 7 + 6);

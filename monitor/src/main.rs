@@ -18,7 +18,7 @@ use adrc_ipc::service::{liveness, Liveness, Progress, Stream};
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
 use adrc_monitor::live::{
-    last_row, replay_run_logs, report, status_line, Drain, Recorder, RunLogs,
+    last_row, replay_run_logs, report, status_line, Drain, EarlierLogs, Recorder, RunLogs,
 };
 use adrc_monitor::output::{self, TICKS_FILE};
 use anyhow::{Context, Result};
@@ -57,24 +57,36 @@ fn run(args: &Args) -> Result<()> {
     let (mut logs, resumed) =
         RunLogs::open(out).with_context(|| format!("cannot open the logs in {}", out.display()))?;
     let mut rec = Recorder::new(&config);
+    // A restarted monitor reads its predecessor's rows back into the summary, in the background:
+    // a long run's file takes seconds, longer than the queues hold the live samples.
+    let mut earlier: Option<std::thread::JoinHandle<Result<(Recorder, u64, Duration)>>> = None;
     if resumed {
-        // The summary covers the whole run: what the earlier monitor wrote first.
-        let started = Instant::now();
-        let replayed = replay_run_logs(out, &mut rec)
+        let lens = EarlierLogs::measure(out)
             .with_context(|| format!("cannot read the logs in {}", out.display()))?;
-        eprintln!(
-            "monitor: warning: continuing the logs already in {} ({replayed} rows read back \
-             into the summary in {:.1} ms)",
-            out.display(),
-            started.elapsed().as_secs_f64() * 1e3
-        );
-        // A restarted monitor: it was gone from the file's last tick on.
+        // It was gone from the file's last tick on.
         let ticks = out.join(TICKS_FILE);
         if let Some((tick, t_s)) =
             last_row(&ticks).with_context(|| format!("cannot read {}", ticks.display()))?
         {
+            rec.resume_after(tick);
             rec.faults_mut().monitor_restarted(tick, t_s);
         }
+        eprintln!(
+            "monitor: warning: continuing the logs already in {}; reading the earlier rows \
+             back into the summary",
+            out.display()
+        );
+        let (dir, cfg) = (out.clone(), config.clone());
+        earlier = Some(std::thread::spawn(move || {
+            if let Some(w) = sched::background_thread() {
+                eprintln!("monitor: warning: {w}");
+            }
+            let started = Instant::now();
+            let mut e = Recorder::new(&cfg);
+            let n = replay_run_logs(&dir, lens, &mut e)
+                .with_context(|| format!("cannot read the logs in {}", dir.display()))?;
+            Ok((e, n, started.elapsed()))
+        }));
     }
     let poll = Duration::from_millis(rt.monitor_poll_ms);
     let status_every = Duration::from_secs_f64(rt.status_interval_s);
@@ -108,6 +120,14 @@ fn run(args: &Args) -> Result<()> {
             alive = liveness(node.prefix()).map_err(|e| e.to_string());
             if let Ok(l) = alive {
                 rec.faults_mut().on_liveness(l, monotonic_ns());
+            }
+        }
+        if earlier
+            .as_ref()
+            .is_some_and(std::thread::JoinHandle::is_finished)
+        {
+            if let Err(e) = merge_earlier(&mut rec, earlier.take()) {
+                break Err(e);
             }
         }
         let mut rows = rec.poll();
@@ -147,6 +167,7 @@ fn run(args: &Args) -> Result<()> {
         std::thread::sleep(poll);
     };
 
+    let outcome = outcome.and(merge_earlier(&mut rec, earlier.take()));
     // Finalise whatever happened: every row the monitor holds is written.
     logs.write(&rec.finish())
         .and_then(|()| logs.flush())
@@ -177,6 +198,25 @@ fn run(args: &Args) -> Result<()> {
     drop((states, torques, estimates, progress));
     drop(node);
     outcome
+}
+
+/// Waits for the read-back of an earlier monitor's rows (if any) and merges it into `rec`.
+fn merge_earlier(
+    rec: &mut Recorder,
+    earlier: Option<std::thread::JoinHandle<Result<(Recorder, u64, Duration)>>>,
+) -> Result<()> {
+    let Some(handle) = earlier else {
+        return Ok(());
+    };
+    let (e, n, took) = handle
+        .join()
+        .map_err(|_| anyhow::anyhow!("reading the earlier rows back panicked"))??;
+    rec.merge_earlier(&e);
+    eprintln!(
+        "monitor: read {n} earlier rows back into the summary in {:.1} ms",
+        took.as_secs_f64() * 1e3
+    );
+    Ok(())
 }
 
 /// The live processes of the last liveness reading, for the status line.
