@@ -380,6 +380,33 @@ fn u64_of(summary: &Value, key: &str) -> u64 {
 }
 
 /// Runs `scripts/launch.sh` with `faults` to completion (exit 0 required) into `<run>/launch`.
+/// `pids/<role>.pid` names a live successor, not the process the launcher's `faults.log`
+/// says it hit with `action` (`kill` or `restart`).
+fn assert_pid_file_follows(out: &Path, action: &str, role: &str, log: &str) {
+    let hit = log
+        .lines()
+        .find(|l| l.contains(&format!(" {action} {role} pid=")))
+        .and_then(|l| l.rsplit("pid=").next())
+        .map(|p| p.trim().to_string())
+        .unwrap_or_else(|| panic!("faults.log does not record the {action} of {role}:\n{log}"));
+    let current = std::fs::read_to_string(out.join(format!("pids/{role}.pid")))
+        .unwrap_or_default()
+        .trim()
+        .to_string();
+    assert!(
+        !current.is_empty() && current != hit,
+        "pids/{role}.pid holds {current:?}, the {action} hit {hit}"
+    );
+}
+
+/// Waits (up to [`OTHERS_WAIT`]) until no other loop runs on this machine; notes any left.
+fn wait_for_quiet_machine(run: &Run) {
+    let others = wait_for_other_loops(&run.prefix, OTHERS_WAIT);
+    if !others.is_empty() {
+        eprintln!("note: other loops share this machine's 2 vCPUs during the run: {others:?}");
+    }
+}
+
 fn launch(run: &mut Run, config: &Path, faults: &[String]) -> PathBuf {
     let mut extra: Vec<OsString> = vec![
         "--restart".into(),
@@ -402,10 +429,7 @@ fn fault_test(action: Action, roles: &[&str]) {
     let t = fault_time(&name);
     eprintln!("fault seed {seed} (ADRC_FAULT_SEED={seed} repeats it): {name} at T = {t:.3} s");
     let mut run = Run::new(&name);
-    let others = wait_for_other_loops(&run.prefix, OTHERS_WAIT);
-    if !others.is_empty() {
-        eprintln!("note: other loops share this machine's 2 vCPUs during the run: {others:?}");
-    }
+    wait_for_quiet_machine(&run);
     let config = fault_config();
     let config_path = run.write_config("config.toml", &config);
     let specs: Vec<String> = roles
@@ -460,20 +484,7 @@ fn fault_test(action: Action, roles: &[&str]) {
                 log.contains(&format!("restart {r} status=137")),
                 "faults.log does not record the restart of the killed {r}:\n{log}"
             );
-            // pids/<role>.pid follows the restarted process.
-            let killed = log
-                .lines()
-                .find(|l| l.contains(&format!(" kill {r} pid=")))
-                .and_then(|l| l.rsplit("pid=").next())
-                .map(|p| p.trim().to_string());
-            let current = std::fs::read_to_string(out.join(format!("pids/{r}.pid")))
-                .unwrap_or_default()
-                .trim()
-                .to_string();
-            assert!(
-                !current.is_empty() && Some(&current) != killed.as_ref(),
-                "pids/{r}.pid holds {current:?}, the killed process was {killed:?}"
-            );
+            assert_pid_file_follows(&out, "kill", r, &log);
         }
     }
 
@@ -988,10 +999,7 @@ fn sigkill_of_controller_and_observer_at_once() {
 fn an_injected_restart_restarts_under_the_default_policy() {
     let _serial = machine_serial();
     let mut run = Run::new("restart-controller");
-    let others = wait_for_other_loops(&run.prefix, OTHERS_WAIT);
-    if !others.is_empty() {
-        eprintln!("note: other loops share this machine's 2 vCPUs during the run: {others:?}");
-    }
+    wait_for_quiet_machine(&run);
     let config_path = run.write_config("config.toml", &fault_config());
     let out = run.launch(
         &config_path,
@@ -1000,20 +1008,7 @@ fn an_injected_restart_restarts_under_the_default_policy() {
         "launch.sh --fault restart:controller@k2000",
     );
     let log = std::fs::read_to_string(out.join("faults.log")).unwrap_or_default();
-    let stopped = log
-        .lines()
-        .find(|l| l.contains(" restart controller pid="))
-        .and_then(|l| l.rsplit("pid=").next())
-        .map(|p| p.trim().to_string())
-        .unwrap_or_else(|| panic!("faults.log does not record the restart:\n{log}"));
-    let current = std::fs::read_to_string(out.join("pids/controller.pid"))
-        .unwrap_or_default()
-        .trim()
-        .to_string();
-    assert!(
-        !current.is_empty() && current != stopped,
-        "pids/controller.pid holds {current:?}, the stopped controller was {stopped}"
-    );
+    assert_pid_file_follows(&out, "restart", "controller", &log);
     let summary = read_json(&out.join("summary.json"));
     let faults = summary.get("faults").expect("summary.json has faults");
     let eps = episodes(faults, "controller");
@@ -1052,10 +1047,7 @@ fn an_injected_restart_restarts_under_the_default_policy() {
 fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
     let _serial = machine_serial();
     let mut run = Run::new("idle-cpu");
-    let others = wait_for_other_loops(&run.prefix, OTHERS_WAIT);
-    if !others.is_empty() {
-        eprintln!("note: other loops share this machine's 2 vCPUs during the run: {others:?}");
-    }
+    wait_for_quiet_machine(&run);
     let config = run.write_config("config.toml", &scenario(3.0, Mode::Realtime));
     let out = run.path("loop");
     start_loop(&mut run, &config, Mode::Realtime, Law::Adrc, &out);
