@@ -26,7 +26,8 @@ const MAX_BLOCK_NS: u64 = 50_000_000;
 /// Poll interval of a block-strategy wait without an event listener (an idle process whose
 /// publisher does not notify), ns: the first sample after a pause is seen within this.
 const IDLE_POLL_NS: u64 = 100_000;
-/// After this long without a sample on the inbox, the polls are [`DEEP_IDLE_POLL_NS`] apart:
+/// After this long of sleeping polls that found no sample (so ~1.1 s after the last one, with
+/// [`IDLE_AFTER_NS`]), the polls are [`DEEP_IDLE_POLL_NS`] apart:
 /// each poll is a timer wake-up (≈ 15 µs of CPU on this VM), so 100 µs polls cost 11–17 % of a
 /// core, 400 µs ones 5–8 % (tests/tests/faults.rs measures both).
 const DEEP_IDLE_AFTER_NS: u64 = 1_000_000_000;
@@ -36,7 +37,7 @@ const DEEP_IDLE_POLL_NS: u64 = 400_000;
 
 /// After this long without input a process stops spinning or yielding and sleeps between
 /// polls instead (DESIGN §5: controller and observer wait with bounded CPU while the plant is
-/// gone). The first sample after the pause is still seen within 0.1 ms (0.4 ms after 1 s).
+/// gone). The first sample after the pause is still seen within 0.1 ms (0.4 ms after ~1.1 s).
 pub const IDLE_AFTER_NS: u64 = 100_000_000;
 
 /// The strategy to wait with, given when the last input arrived: the configured one, or
@@ -113,8 +114,11 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Outbox<T> {
 pub struct Inbox<T: Debug + Copy + ZeroCopySend + 'static> {
     subscriber: Subscriber<ipc::Service, T, ()>,
     listener: Option<Listener<ipc::Service>>,
-    /// When the last sample was received (or the inbox created), CLOCK_MONOTONIC ns.
-    last_sample_ns: Cell<u64>,
+    /// Samples received so far (a counter, so that receiving costs no clock read).
+    received: Cell<u64>,
+    /// `received` when a sleeping poll first found nothing new, and when that was (ns): how
+    /// long the inbox has been idle, measured only while it is.
+    idle_since: Cell<(u64, u64)>,
 }
 
 impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
@@ -125,7 +129,8 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
         Inbox {
             subscriber,
             listener,
-            last_sample_ns: Cell::new(monotonic_ns()),
+            received: Cell::new(0),
+            idle_since: Cell::new((0, monotonic_ns())),
         }
     }
 
@@ -133,7 +138,7 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
     pub fn try_recv(&self) -> Result<Option<T>, IpcError> {
         match self.subscriber.receive() {
             Ok(Some(sample)) => {
-                self.last_sample_ns.set(monotonic_ns());
+                self.received.set(self.received.get() + 1);
                 Ok(Some(*sample.payload()))
             }
             Ok(None) => Ok(None),
@@ -195,7 +200,14 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
             },
             // No listener (the publisher does not notify): sleep a slice instead of spinning.
             None => {
-                let idle_ns = monotonic_ns().saturating_sub(self.last_sample_ns.get());
+                let now = monotonic_ns();
+                let (count, since) = self.idle_since.get();
+                let idle_ns = if count == self.received.get() {
+                    now.saturating_sub(since)
+                } else {
+                    self.idle_since.set((self.received.get(), now));
+                    0
+                };
                 let poll_ns = if idle_ns > DEEP_IDLE_AFTER_NS {
                     DEEP_IDLE_POLL_NS
                 } else {

@@ -1039,7 +1039,7 @@ fn an_injected_restart_restarts_under_the_default_policy() {
 /// resync on the restarted plant's epoch. Both wait with `yield` by default (a polling loop
 /// that owns its core while samples come, ≈ 95 % of a core, printed as the baseline); 100 ms
 /// after the last sample they fall back to sleeping polls 100 µs apart (adrc-ipc's
-/// `idle_aware`, measured 11–17 % of a core: each poll is a timer wake-up), after 1 s to polls
+/// `idle_aware`, measured 11–17 % of a core: each poll is a timer wake-up), a second later to polls
 /// 400 µs apart (measured 5–8 %, see the printed line). The bounds, 50 % and 25 %, leave a
 /// slower machine's timer wake-ups three times the cost and still fail a process that polls
 /// (or spins) on; a busy machine gives a process less CPU time, not more.
@@ -1066,8 +1066,8 @@ fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
     std::thread::sleep(Duration::from_millis(150));
     let shallow = cpu(&run, &|| std::thread::sleep(shallow_window))
         .map(|c| c * window.as_secs_f64() / shallow_window.as_secs_f64());
-    // Then 400 µs apart.
-    std::thread::sleep(Duration::from_millis(150));
+    // Then, a second after the first sleeping poll, 400 µs apart.
+    std::thread::sleep(Duration::from_millis(300));
     let idle = cpu(&run, &|| std::thread::sleep(window));
     eprintln!(
         "measured: CPU share of a core, controller / observer: {:.1} % / {:.1} % while the plant \
