@@ -6,7 +6,8 @@
 //!   R(q) of eq. (4), kinematics (5), quaternion error (6)) and the error dynamics (10)/(12);
 //! * [`config`]: the one TOML configuration of a run, typed and validated;
 //! * [`sample`]: the fixed-layout samples the processes exchange (DESIGN §2);
-//! * [`flags`]: the bits carried in every sample's `flags`.
+//! * [`flags`]: the bits carried in every sample's `flags`;
+//! * [`ticks_csv`]: the columns of the per-tick log `ticks.csv`.
 //!
 //! ```
 //! use adrc_common::attitude::{quaternion_error, Quat};
@@ -21,3 +22,4 @@ pub mod config;
 pub mod flags;
 pub mod gate;
 pub mod sample;
+pub mod ticks_csv;

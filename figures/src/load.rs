@@ -129,84 +129,17 @@ impl Run {
     }
 }
 
-/// The floating-point columns of `ticks.csv`, in the order in which
-/// [`parse_ticks`] stores them.
-const F64_COLUMNS: [&str; 34] = [
-    "t",
-    "q0",
-    "q1",
-    "q2",
-    "q3",
-    "w1",
-    "w2",
-    "w3",
-    "qd0",
-    "qd1",
-    "qd2",
-    "qd3",
-    "wd1",
-    "wd2",
-    "wd3",
-    "qe0",
-    "qe1",
-    "qe2",
-    "qe3",
-    "we1",
-    "we2",
-    "we3",
-    "torque1",
-    "torque2",
-    "torque3",
-    "zeta_hat1",
-    "zeta_hat2",
-    "zeta_hat3",
-    "dist1",
-    "dist2",
-    "dist3",
-    "zeta1",
-    "zeta2",
-    "zeta3",
-];
+/// Every column that [`load_run`] requires, in the documented order (the contract of
+/// `adrc_common::ticks_csv`).
+pub const REQUIRED_COLUMNS: [&str; 36] = adrc_common::ticks_csv::COLUMNS;
 
-/// Every column that [`load_run`] requires, in the documented order.
-pub const REQUIRED_COLUMNS: [&str; 36] = [
-    "tick",
-    "t",
-    "q0",
-    "q1",
-    "q2",
-    "q3",
-    "w1",
-    "w2",
-    "w3",
-    "qd0",
-    "qd1",
-    "qd2",
-    "qd3",
-    "wd1",
-    "wd2",
-    "wd3",
-    "qe0",
-    "qe1",
-    "qe2",
-    "qe3",
-    "we1",
-    "we2",
-    "we3",
-    "torque1",
-    "torque2",
-    "torque3",
-    "zeta_hat1",
-    "zeta_hat2",
-    "zeta_hat3",
-    "dist1",
-    "dist2",
-    "dist3",
-    "flags",
-    "zeta1",
-    "zeta2",
-    "zeta3",
-];
+/// The floating-point columns, in the order in which [`parse_ticks`] stores them: all but
+/// `tick` and `flags`.
+fn f64_columns() -> impl Iterator<Item = &'static str> {
+    REQUIRED_COLUMNS
+        .into_iter()
+        .filter(|c| !matches!(*c, "tick" | "flags"))
+}
 
 /// Reads `dir/ticks.csv` and `dir/summary.json` into a [`Run`].
 ///
@@ -279,7 +212,7 @@ fn read_text(path: &Path) -> Result<String, FigureError> {
 
 /// The parsed CSV columns.
 struct Ticks {
-    /// One vector per entry of `F64_COLUMNS`, in that order.
+    /// One vector per entry of [`f64_columns`], in that order.
     f64_cols: Vec<Vec<f64>>,
     tick: Vec<u64>,
     flags: Vec<u32>,
@@ -339,10 +272,7 @@ fn parse_ticks(text: &str, path: &Path) -> Result<Ticks, FigureError> {
     for name in REQUIRED_COLUMNS {
         locate(name)?;
     }
-    let f64_cols: Vec<Col> = F64_COLUMNS
-        .iter()
-        .map(|&n| locate(n))
-        .collect::<Result<_, _>>()?;
+    let f64_cols: Vec<Col> = f64_columns().map(locate).collect::<Result<_, _>>()?;
     let tick_col = locate("tick")?;
     let flags_col = locate("flags")?;
     // The column that needs the most fields, for the short-row check.

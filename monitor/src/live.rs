@@ -1721,7 +1721,7 @@ mod tests {
         let text = std::fs::read_to_string(&ticks).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 4);
-        assert_eq!(lines[0], crate::record::CSV_HEADER);
+        assert_eq!(lines[0], adrc_common::ticks_csv::header());
         let expected: Vec<String> = rows
             .iter()
             .map(|row| {

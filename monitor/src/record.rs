@@ -10,13 +10,8 @@ use std::io::{self, Write};
 use adrc_common::attitude::{error_angle_rad, quat_from_array, total_disturbance};
 use adrc_common::config::Config;
 use adrc_common::sample::{State, Torque};
+use adrc_common::ticks_csv;
 use nalgebra::Vector3;
-
-/// The leading columns of `ticks.csv`, fixed by the project's contract, then the true total
-/// disturbance ζ (12) as trailing columns.
-pub const CSV_HEADER: &str = "tick,t,q0,q1,q2,q3,w1,w2,w3,qd0,qd1,qd2,qd3,wd1,wd2,wd3,\
-qe0,qe1,qe2,qe3,we1,we2,we3,torque1,torque2,torque3,zeta_hat1,zeta_hat2,zeta_hat3,\
-dist1,dist2,dist3,flags,zeta1,zeta2,zeta3";
 
 /// One tick of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -180,7 +175,7 @@ pub struct TicksWriter<W: Write> {
 impl<W: Write> TicksWriter<W> {
     /// Starts a file with its header.
     pub fn new(mut out: W) -> io::Result<TicksWriter<W>> {
-        writeln!(out, "{CSV_HEADER}")?;
+        writeln!(out, "{}", ticks_csv::header())?;
         Ok(TicksWriter { out })
     }
 
@@ -244,7 +239,7 @@ mod tests {
         let back = TickRecord::parse_csv(text.lines().nth(1).unwrap()).unwrap();
         assert_eq!(back, r, "a row reads back bit for bit");
         assert!(back.has_torque());
-        assert_eq!(TickRecord::parse_csv(CSV_HEADER), None);
+        assert_eq!(TickRecord::parse_csv(&ticks_csv::header()), None);
         let line = text.lines().nth(1).unwrap();
         // (A line cut inside a number parses; only complete lines, ending with a newline,
         // are read back: `live::open_log`.)
@@ -259,7 +254,7 @@ mod tests {
 
     #[test]
     fn header_starts_with_the_contract_columns() {
-        assert!(CSV_HEADER.starts_with(
+        assert!(ticks_csv::header().starts_with(
             "tick,t,q0,q1,q2,q3,w1,w2,w3,qd0,qd1,qd2,qd3,wd1,wd2,wd3,qe0,qe1,qe2,qe3,we1,we2,we3,\
              torque1,torque2,torque3,zeta_hat1,zeta_hat2,zeta_hat3,dist1,dist2,dist3,flags"
         ));

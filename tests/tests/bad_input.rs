@@ -513,7 +513,7 @@ fn the_launcher_refuses_to_append_a_new_run_to_an_old_one() {
     let mut run = Run::new("old-run");
     let out = run.path("old");
     std::fs::create_dir_all(&out).expect("create the old run directory");
-    let old = format!("{}\n0,0.0\n", adrc_monitor::record::CSV_HEADER);
+    let old = format!("{}\n0,0.0\n", adrc_common::ticks_csv::header());
     std::fs::write(out.join("ticks.csv"), &old).expect("write the old ticks.csv");
     let args: Vec<OsString> = vec![
         "--out".into(),

@@ -821,12 +821,12 @@ pub fn attitude_errors(rows: &[TickRow]) -> Vec<f64> {
 }
 
 /// Reads a `ticks.csv` and checks that it is well formed: exactly one header (the monitor's
-/// [`adrc_monitor::record::CSV_HEADER`]), every line complete (all 36 columns, each a number),
+/// [`adrc_common::ticks_csv::COLUMNS`]), every line complete (all 36 columns, each a number),
 /// ticks strictly increasing within a plant run, and a tick that goes back only to 0 (a new
 /// plant run). Panics naming the line otherwise.
 #[must_use]
 pub fn read_ticks(path: &Path) -> Vec<TickRow> {
-    let header = adrc_monitor::record::CSV_HEADER;
+    let header = adrc_common::ticks_csv::header();
     let columns = header.split(',').count();
     let text =
         fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
@@ -838,7 +838,7 @@ pub fn read_ticks(path: &Path) -> Vec<TickRow> {
     let mut lines = text.lines();
     assert_eq!(
         lines.next(),
-        Some(header),
+        Some(header.as_str()),
         "{}: first line is not the header",
         path.display()
     );
