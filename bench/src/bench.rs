@@ -733,6 +733,18 @@ pub fn run(settings: &RunSettings, jobs: &[Job], skipped: Vec<String>) -> Result
         }
         let prefix = format!("{}-{i}", settings.prefix_base);
         let head = format!("[{:>width$}/{total}]", i + 1);
+        // One four-process run of `spec` on this job's prefix, repeated while disturbed.
+        let measure_set = |spec: &SetSpec, name: &str| {
+            retried(settings.retries, || {
+                run_set(
+                    &settings.bins,
+                    &spec.config(),
+                    &prefix,
+                    &runs.join(name),
+                    settings.keep_csv,
+                )
+            })
+        };
         let result: Result<Entry> = (|| match job {
             Job::Floor { ticks } => {
                 progress(&format!("{head} in-process floor {ticks} ticks"));
@@ -741,15 +753,7 @@ pub fn run(settings: &RunSettings, jobs: &[Job], skipped: Vec<String>) -> Result
             Job::Set { group, spec, note } => {
                 progress(&format!("{head} {}", describe_set(spec)));
                 let name = set_name(spec, "");
-                let m = retried(settings.retries, || {
-                    run_set(
-                        &settings.bins,
-                        &spec.config(),
-                        &prefix,
-                        &runs.join(&name),
-                        settings.keep_csv,
-                    )
-                })?;
+                let m = measure_set(spec, &name)?;
                 let e = set_entry(&m, name, group, spec, &prefix, note.clone(), &settings.out)?;
                 if *group == group::SWEEP_1K || *group == group::SWEEP_HI {
                     sweep.push((e.clone(), spec.clone()));
@@ -806,15 +810,7 @@ pub fn run(settings: &RunSettings, jobs: &[Job], skipped: Vec<String>) -> Result
                 };
                 progress(&format!("{head} {} ({why})", describe_set(&spec)));
                 let name = set_name(&spec, &format!("-{seconds}s"));
-                let m = retried(settings.retries, || {
-                    run_set(
-                        &settings.bins,
-                        &spec.config(),
-                        &prefix,
-                        &runs.join(&name),
-                        settings.keep_csv,
-                    )
-                })?;
+                let m = measure_set(&spec, &name)?;
                 set_entry(
                     &m,
                     name,
