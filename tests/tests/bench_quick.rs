@@ -7,52 +7,16 @@
 
 mod support;
 
+use std::ffi::OsString;
 use std::fs;
-use std::os::unix::process::CommandExt as _;
-use std::path::Path;
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::time::Duration;
 
 use serde_json::Value;
-use support::{bin, bin_dir, leftover_files, read_json, tail, workspace_dir};
+use support::{bin, bin_dir, describe, leftover_files, read_json, workspace_dir, Run};
 
 /// Watchdog of the quick run (it takes well under a minute on an idle 2-core machine).
 const QUICK_TIMEOUT: Duration = Duration::from_secs(300);
-
-/// Runs `program args` in a process group of its own with output to `log`; SIGKILLs the group
-/// on the watchdog. Returns whether it exited 0.
-fn run_with_watchdog(program: &Path, args: &[&str], log: &Path, timeout: Duration) -> bool {
-    let out = fs::File::create(log).expect("create log");
-    let err = out.try_clone().expect("clone log");
-    let mut child = Command::new(program)
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(out)
-        .stderr(err)
-        .process_group(0)
-        .spawn()
-        .unwrap_or_else(|e| panic!("cannot start {}: {e}", program.display()));
-    let deadline = Instant::now() + timeout;
-    loop {
-        if let Some(status) = child.try_wait().expect("try_wait") {
-            return status.success();
-        }
-        if Instant::now() > deadline {
-            // SAFETY: kill(2) on the process group our unreaped child leads; the benchmark's own
-            // children get SIGTERM when it dies (PR_SET_PDEATHSIG).
-            unsafe {
-                libc::kill(-(child.id() as libc::pid_t), libc::SIGKILL);
-            }
-            let _ = child.wait();
-            panic!(
-                "watchdog: {} did not finish within {timeout:?}; log:\n{}",
-                program.display(),
-                tail(log, 40)
-            );
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
 
 fn num(e: &Value, key: &str) -> f64 {
     e.get(key)
@@ -81,35 +45,35 @@ fn leftovers_of_base(base: &str) -> Vec<String> {
 fn quick_benchmark_writes_every_output_and_leaves_nothing_behind() {
     let _serial = support::serial();
     let _ = bin("adrc-bench");
-    let base = format!("t{}-bench", std::process::id());
-    let out = workspace_dir().join("target/test-runs").join(&base);
-    let _ = fs::remove_dir_all(&out);
-    fs::create_dir_all(&out).expect("create the output directory");
-    let log = out.join("bench.log");
+    // The run's prefix is the benchmark's prefix base: configuration i runs on `<base>-<i>`.
+    let mut run = Run::new("bench");
+    let base = run.prefix.clone();
+    let out = run.path("bench");
     let script = workspace_dir().join("scripts/bench.sh");
     let dir = bin_dir();
-    let ok = run_with_watchdog(
-        &script,
-        &[
-            "--quick",
-            "--bin-dir",
-            dir.to_str().expect("utf-8 path"),
-            "--out",
-            out.to_str().expect("utf-8 path"),
-            "--prefix",
-            &base,
-        ],
-        &log,
-        QUICK_TIMEOUT,
-    );
+    let args: Vec<OsString> = vec![
+        "--quick".into(),
+        "--bin-dir".into(),
+        dir.into(),
+        "--out".into(),
+        out.clone().into(),
+        "--prefix".into(),
+        base.clone().into(),
+    ];
+    let status = run.run_tool("bench", &script, args, QUICK_TIMEOUT);
+    let log = format!("{}{}", run.stdout("bench"), run.stderr("bench"));
+    let tail_of_log: String = {
+        let lines: Vec<&str> = log.lines().collect();
+        lines[lines.len().saturating_sub(60)..].join("\n")
+    };
     assert!(
-        ok,
-        "scripts/bench.sh --quick failed; log:\n{}",
-        tail(&log, 60)
+        status.success(),
+        "scripts/bench.sh --quick failed ({}); log:\n{tail_of_log}",
+        describe(status)
     );
 
     // One progress line per configuration.
-    let text = fs::read_to_string(&log).expect("read the log");
+    let text = &log;
     let progress = text.lines().filter(|l| l.starts_with('[')).count();
 
     let json = out.join("bench.json");
@@ -205,7 +169,7 @@ fn quick_benchmark_writes_every_output_and_leaves_nothing_behind() {
     }
     let left = leftovers_of_base(&base);
     assert!(left.is_empty(), "files left: {left:#?}");
-    let _ = fs::remove_dir_all(&out);
+    run.finish();
 }
 
 #[test]
