@@ -488,6 +488,19 @@ fn decimate(points: Vec<(f64, f64)>, x_lo: f64, x_hi: f64, buckets: usize) -> Ve
 
 // ----- panels --------------------------------------------------------------------
 
+/// The chart of a panel's plotting area: the margins and label areas every panel shares, so
+/// that stacked panels line up.
+fn panel_chart<'a, 'b>(body: &'a Area<'b>) -> ChartBuilder<'a, 'b, BitMapBackend<'b>> {
+    let mut b = ChartBuilder::on(body);
+    b.margin_left(MARGIN_LEFT)
+        .margin_right(MARGIN_RIGHT)
+        .margin_top(6)
+        .margin_bottom(8)
+        .x_label_area_size(X_LABEL_AREA)
+        .y_label_area_size(Y_LABEL_AREA);
+    b
+}
+
 fn time_panel(root: &Area, area: &Area, panel: &TimePanel, path: &Path) -> Result<(), FigureError> {
     let entries: Vec<LegendEntry> = panel
         .lines
@@ -518,13 +531,7 @@ fn time_panel(root: &Area, area: &Area, panel: &TimePanel, path: &Path) -> Resul
     let x_fmt = TickFmt::for_axis(x_step, x_lo, x_hi);
     let y_fmt = TickFmt::for_axis(y_step, y_lo, y_hi);
 
-    let mut chart = ChartBuilder::on(&body)
-        .margin_left(MARGIN_LEFT)
-        .margin_right(MARGIN_RIGHT)
-        .margin_top(6)
-        .margin_bottom(8)
-        .x_label_area_size(X_LABEL_AREA)
-        .y_label_area_size(Y_LABEL_AREA)
+    let mut chart = panel_chart(&body)
         .build_cartesian_2d(
             Axis {
                 lo: x_lo,
@@ -757,13 +764,7 @@ fn bar_panel(root: &Area, area: &Area, chart: &BarChart, path: &Path) -> Result<
         chart.y_desc.clone()
     };
 
-    let mut ctx = ChartBuilder::on(&body)
-        .margin_left(MARGIN_LEFT)
-        .margin_right(MARGIN_RIGHT)
-        .margin_top(6)
-        .margin_bottom(8)
-        .x_label_area_size(X_LABEL_AREA)
-        .y_label_area_size(Y_LABEL_AREA)
+    let mut ctx = panel_chart(&body)
         .build_cartesian_2d(
             Axis {
                 lo: -0.5,
