@@ -385,6 +385,8 @@ pub fn plan(quick: bool, ids: &[usize]) -> (Vec<Job>, Vec<String>) {
         (group::SWEEP_1K, 1000.0, s.sweep_1k_s),
         (group::SWEEP_HI, HIGH_RATE_HZ, s.sweep_hi_s),
     ] {
+        // Pathological configurations (spinning on a shared CPU) get a shorter run.
+        let secs_for = |pathological: bool| if pathological { s.pathological_s } else { secs };
         if quick {
             let mut cfgs = vec![(dw, dpin.clone(), dcores)];
             if rate == 1000.0 {
@@ -399,11 +401,7 @@ pub fn plan(quick: bool, ids: &[usize]) -> (Vec<Job>, Vec<String>) {
             }
             for (w, pin, cores) in cfgs {
                 let note = pathological(&w, &cores, n).map(|why| format!("pathological: {why}"));
-                let secs = if note.is_some() {
-                    s.pathological_s
-                } else {
-                    secs
-                };
+                let secs = secs_for(note.is_some());
                 jobs.push(Job::Set {
                     group: g,
                     spec: set(Mode::Realtime, rate, secs, w, pin, cores),
@@ -425,11 +423,7 @@ pub fn plan(quick: bool, ids: &[usize]) -> (Vec<Job>, Vec<String>) {
                     ));
                     continue;
                 }
-                let secs = if note.is_some() {
-                    s.pathological_s
-                } else {
-                    secs
-                };
+                let secs = secs_for(note.is_some());
                 jobs.push(Job::Set {
                     group: g,
                     spec: set(Mode::Realtime, rate, secs, same(w), p.name().into(), cores),
