@@ -9,7 +9,7 @@ use adrc_controller::node::RecentEstimates;
 use adrc_controller::Controller;
 use adrc_ipc::channel::idle_aware;
 use adrc_ipc::clock::monotonic_ns;
-use adrc_ipc::service::Stream;
+use adrc_ipc::service::{role_names, Stream};
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
 use anyhow::{bail, Result};
@@ -72,24 +72,19 @@ fn run(args: &Args) -> Result<()> {
             // Torque(0) would never produce Estimate(1) and lockstep would stall. Start the
             // epoch only once plant, observer and monitor all listen.
             let deadline = monotonic_ns() + (rt.startup_timeout_s * 1e9) as u64;
-            loop {
-                if node.termination_requested() {
-                    return Ok(());
-                }
-                let missing = torques.missing_subscribers(TORQUE_SUBSCRIBERS);
-                if missing.is_empty() {
-                    break;
-                }
-                if monotonic_ns() > deadline {
-                    let v: Vec<&str> = missing.iter().map(|r| r.name()).collect();
-                    bail!(
-                        "lockstep needs plant, observer and monitor on Torque; no subscriber of \
-                         the {} connected within {} s",
-                        v.join(" and "),
-                        rt.startup_timeout_s
-                    );
-                }
-                std::thread::sleep(std::time::Duration::from_millis(1));
+            let missing = torques.wait_for_subscribers(TORQUE_SUBSCRIBERS, deadline, || {
+                node.termination_requested()
+            });
+            let Some(missing) = missing else {
+                return Ok(());
+            };
+            if !missing.is_empty() {
+                bail!(
+                    "lockstep needs plant, observer and monitor on Torque; no subscriber of the \
+                     {} connected within {} s",
+                    role_names(&missing),
+                    rt.startup_timeout_s
+                );
             }
         }
         estimates.drain(|e| recent.keep(e, epoch))?;

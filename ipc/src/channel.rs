@@ -91,6 +91,28 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Outbox<T> {
         self.service.dynamic_config().number_of_subscribers()
     }
 
+    /// Waits, polling every millisecond, until every role of `wanted` subscribes to the stream
+    /// or the CLOCK_MONOTONIC time `deadline_ns` passes, and returns the roles still missing
+    /// (none: all are there); `None` as soon as `stop()` holds (a termination request, which
+    /// is reported once).
+    pub fn wait_for_subscribers(
+        &self,
+        wanted: &[Role],
+        deadline_ns: u64,
+        mut stop: impl FnMut() -> bool,
+    ) -> Option<Vec<Role>> {
+        loop {
+            if stop() {
+                return None;
+            }
+            let missing = self.missing_subscribers(wanted);
+            if missing.is_empty() || monotonic_ns() > deadline_ns {
+                return Some(missing);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
     /// The roles of `wanted` that have no subscriber on the stream yet. Counting ports is not
     /// enough: another subscriber (a test's injector, a `adrc-shm` probe) would stand in for a
     /// role that has not connected.

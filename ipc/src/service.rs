@@ -87,6 +87,13 @@ impl Role {
     }
 }
 
+/// "controller and monitor": roles for a message.
+#[must_use]
+pub fn role_names(roles: &[Role]) -> String {
+    let v: Vec<&str> = roles.iter().map(|r| r.name()).collect();
+    v.join(" and ")
+}
+
 impl std::fmt::Display for Role {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())

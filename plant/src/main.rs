@@ -10,7 +10,7 @@ use adrc_common::flags;
 use adrc_common::sample::{State, Torque};
 use adrc_ipc::channel::Inbox;
 use adrc_ipc::clock::{monotonic_ns, sleep_then_spin_until_ns};
-use adrc_ipc::service::{Progress, Stream};
+use adrc_ipc::service::{role_names, Progress, Stream};
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
 use adrc_plant::actuation::TorqueHold;
@@ -44,27 +44,22 @@ fn run(args: &Args) -> Result<()> {
     // The epoch is this run's start time: a restarted plant always has a larger one.
     let epoch = monotonic_ns();
     let startup_deadline = epoch + (rt.startup_timeout_s * 1e9) as u64;
-    loop {
-        if node.termination_requested() {
-            return Ok(());
+    let missing = states.wait_for_subscribers(STATE_SUBSCRIBERS, startup_deadline, || {
+        node.termination_requested()
+    });
+    let Some(missing) = missing else {
+        return Ok(());
+    };
+    if !missing.is_empty() {
+        let missing = role_names(&missing);
+        if lockstep {
+            bail!(
+                "lockstep needs the controller and the monitor; no State subscriber of the \
+                 {missing} connected within {} s",
+                rt.startup_timeout_s
+            );
         }
-        let missing = states.missing_subscribers(STATE_SUBSCRIBERS);
-        if missing.is_empty() {
-            break;
-        }
-        if monotonic_ns() > startup_deadline {
-            let missing = names(&missing);
-            if lockstep {
-                bail!(
-                    "lockstep needs the controller and the monitor; no State subscriber of the \
-                     {missing} connected within {} s",
-                    rt.startup_timeout_s
-                );
-            }
-            eprintln!("plant: warning: starting without the {missing} subscribed to State");
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(1));
+        eprintln!("plant: warning: starting without the {missing} subscribed to State");
     }
 
     let period_ns = (config.scenario.period_s * 1e9).round() as u64;
@@ -187,12 +182,6 @@ fn run(args: &Args) -> Result<()> {
         plant.step_with_flags(&act.torque_nm, act.flags);
     }
     Ok(())
-}
-
-/// "controller and monitor".
-fn names(roles: &[Role]) -> String {
-    let v: Vec<&str> = roles.iter().map(|r| r.name()).collect();
-    v.join(" and ")
 }
 
 /// Waits until `deadline_ns` for `Torque(k)` of this epoch; everything else that arrives is
