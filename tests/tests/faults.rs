@@ -258,29 +258,37 @@ fn recovery(
 
 /// `tick_lateness_ns` of `timing.csv` per tick (of the last plant run in the file).
 fn lateness(out: &Path) -> Vec<(u64, u64)> {
+    timing_column(out, "tick_lateness_ns")
+}
+
+/// (tick, value) of one column of `timing.csv`, for the last plant run; rows where it is empty
+/// (no estimate used, say) are left out.
+fn timing_column(out: &Path, name: &str) -> Vec<(u64, u64)> {
     let file = out.join("timing.csv");
     let (header, rows) = csv_rows(&file);
     let col = header
         .split(',')
-        .position(|c| c == "tick_lateness_ns")
-        .unwrap_or_else(|| panic!("{} has no tick_lateness_ns: {header}", file.display()));
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("{} has no {name}: {header}", file.display()));
     let mut v: Vec<(u64, u64)> = Vec::new();
+    let mut last_tick: Option<u64> = None;
     for r in rows {
-        let (Some(t), Some(l)) = (r.first(), r.get(col)) else {
+        let Some(Ok(t)) = r.first().map(|t| t.parse::<u64>()) else {
             continue;
         };
-        let (Ok(t), Ok(l)) = (t.parse::<u64>(), l.parse::<u64>()) else {
-            continue;
-        };
-        if v.last().is_some_and(|p| t <= p.0) {
+        if last_tick.is_some_and(|p| t <= p) {
             v.clear(); // a new plant run: keep the last one
         }
-        v.push((t, l));
+        last_tick = Some(t);
+        if let Some(Ok(x)) = r.get(col).map(|x| x.parse::<u64>()) {
+            v.push((t, x));
+        }
     }
     v
 }
 
-/// The largest plant wake-up lateness within [from, to], (tick, ms).
+/// The largest value (a plant wake-up lateness, an estimate age) within ticks [from, to],
+/// (tick, ms).
 fn worst_lateness(late: &[(u64, u64)], from: u64, to: u64) -> Option<(u64, f64)> {
     late.iter()
         .filter(|(t, _)| (from..=to).contains(t))
@@ -618,6 +626,7 @@ fn fault_test(action: Action, roles: &[&str]) {
         .collect();
     let found = clusters(&judged);
     let late = lateness(&out);
+    let estimate_age = timing_column(&out, "estimate_age_ns");
     let mut resumed_at: Option<u64> = None;
     let (fresh, fault_cluster): (u64, Option<Cluster>) = if plant_killed || monitor_fault {
         (0, None)
@@ -718,15 +727,19 @@ fn fault_test(action: Action, roles: &[&str]) {
             let why: Vec<String> = unrelated
                 .iter()
                 .map(|c| {
-                    let w = worst_lateness(&late, c.first.saturating_sub(60), c.last);
+                    let from = c.first.saturating_sub(60);
+                    let at = |w: Option<(u64, f64)>| {
+                        w.map_or("?".to_string(), |(k, ms)| format!("{ms:.1} ms at tick {k}"))
+                    };
+                    // A late plant points at core 0, an old estimate at the observer.
                     format!(
-                        "{}..={} ({} bad rows; worst plant wake-up {} before/in it)",
+                        "{}..={} ({} bad rows; before/in it the worst plant wake-up was {} late, \
+                         the oldest estimate used {} old)",
                         c.first,
                         c.last,
                         c.bad_rows,
-                        w.map_or("?".to_string(), |(k, ms)| format!(
-                            "{ms:.1} ms late at tick {k}"
-                        ))
+                        at(worst_lateness(&late, from, c.last)),
+                        at(worst_lateness(&estimate_age, from, c.last)),
                     )
                 })
                 .collect();
@@ -753,11 +766,24 @@ fn fault_test(action: Action, roles: &[&str]) {
     );
 
     // Recovery.
+    // "Nothing else notices" a monitor fault: no episode of the loop (3 bad rows in a row are
+    // what the monitor itself calls a loss) from just before the fault until ONSET_LATE_TICKS
+    // after the monitor is back: its first row after a kill (so the restarted monitor's
+    // start-up, its cleanup of the dead one and the start of its read-back are inside), the
+    // SIGCONT after a freeze (and its drain of the queued samples). Outside that the monitor
+    // can act on nothing, and this shared VM does leave a process unscheduled for ~100 ms now
+    // and then (once in CI, the observer, a second before a monitor freeze): those episodes
+    // are printed above and judged by the recovery rule like any other. Isolated single misses
+    // happen without any fault and are only printed.
+    let monitor_back = match monitor_gap {
+        Some((_, first_after)) => first_after,
+        None if action == Action::Freeze => fault_tick + (FREEZE_S * 1e3).round() as u64,
+        None => fault_tick + 2000,
+    };
+    let monitor_window =
+        fault_tick.saturating_sub(ONSET_EARLY_TICKS)..=monitor_back + ONSET_LATE_TICKS;
     if monitor_fault {
-        // "Nothing else notices": no episode of the loop (3 bad rows in a row are what the
-        // monitor itself calls a loss) from just before the fault to 2 s after it. Isolated
-        // single misses happen without any fault on this VM and are only printed above.
-        let window = fault_tick.saturating_sub(ONSET_EARLY_TICKS)..=fault_tick + 2000;
+        let window = &monitor_window;
         let noticed: Vec<Cluster> = found
             .iter()
             .filter(|c| c.bad_rows >= 3 && (window.contains(&c.first) || window.contains(&c.last)))
@@ -766,7 +792,7 @@ fn fault_test(action: Action, roles: &[&str]) {
         assert!(
             noticed.is_empty(),
             "a {name} must change nothing for the loop, yet it shows episodes {noticed:?} \
-             (worst plant wake-ups in them: {:?})",
+             within ticks {window:?} (worst plant wake-ups in them: {:?})",
             noticed
                 .iter()
                 .map(|c| worst_lateness(&late, c.first.saturating_sub(60), c.last))
@@ -850,10 +876,14 @@ fn fault_test(action: Action, roles: &[&str]) {
             &name,
             action,
             roles,
-            &rows,
-            fault_cluster,
-            fresh,
-            monitor_gap,
+            &Evidence {
+                rows: &rows,
+                found: &found,
+                cluster: fault_cluster,
+                fresh,
+                monitor_gap,
+                monitor_window,
+            },
         ),
         None => eprintln!(
             "summary.json has no `faults` section: the loss and recovery were checked from the \
@@ -863,23 +893,66 @@ fn fault_test(action: Action, roles: &[&str]) {
     run.finish();
 }
 
-/// The `faults` section agrees with the data.
-#[allow(clippy::too_many_arguments)]
-fn check_episodes(
-    faults: &Value,
-    name: &str,
-    action: Action,
-    roles: &[&str],
-    rows: &[TickRow],
+/// Whether the bad rows of `c` are the monitor's episode `e`: lost at the first bad row or,
+/// when the data cannot tell (the observer while the controller is gone too: no torque says
+/// whether the feedforward is there), when the monitor's liveness reading (every 100 ms) finds
+/// the node dead, up to ~150 ticks later; recovered, if at all, by the row after the last.
+fn explains(c: &Cluster, e: &Episode) -> bool {
+    e.lost + 50 >= c.first
+        && e.lost <= c.first + 150
+        && e.recovered.is_none_or(|k| k > e.lost && k <= c.last + 51)
+}
+
+/// What the data of a run shows, for judging the monitor's record of it.
+struct Evidence<'a> {
+    rows: &'a [TickRow],
+    /// Clusters of bad rows in the judged plant run.
+    found: &'a [Cluster],
+    /// The fault's own cluster, where the data shows one.
     cluster: Option<Cluster>,
+    /// The first row with fresh torque after the fault.
     fresh: u64,
+    /// The rows a killed monitor did not record (last before, first after).
     monitor_gap: Option<(u64, u64)>,
-) {
+    /// Ticks in which a monitor fault must not disturb the loop.
+    monitor_window: std::ops::RangeInclusive<u64>,
+}
+
+/// The `faults` section agrees with the data.
+fn check_episodes(faults: &Value, name: &str, action: Action, roles: &[&str], data: &Evidence) {
+    let Evidence {
+        rows,
+        found,
+        cluster,
+        fresh,
+        monitor_gap,
+        monitor_window,
+    } = data;
+    let (cluster, fresh, monitor_gap) = (*cluster, *fresh, *monitor_gap);
     if action == Action::Freeze && roles == ["monitor"] {
         // A frozen monitor cannot see its own freeze; it must lose nothing and invent nothing.
-        for r in ["plant", "controller", "observer", "monitor"] {
-            let e = episodes(faults, r);
-            assert!(e.is_empty(), "a frozen monitor recorded {r} episodes {e:?}");
+        // An episode of the loop that the data shows away from the freeze (this shared VM
+        // once left the observer unscheduled for ~100 ms, 1.1 s before it) is recorded
+        // truthfully, and is no business of this test: the window check above keeps the
+        // freeze itself honest.
+        let monitor = episodes(faults, "monitor");
+        assert!(
+            monitor.is_empty(),
+            "a frozen monitor recorded episodes of itself {monitor:?}"
+        );
+        for r in ["plant", "controller", "observer"] {
+            for e in episodes(faults, r) {
+                assert!(
+                    found.iter().any(|c| explains(c, &e)),
+                    "a frozen monitor recorded a {r} episode {e:?} that ticks.csv does not \
+                     show (bad-row clusters: {found:?})"
+                );
+                assert!(
+                    !monitor_window.contains(&e.lost),
+                    "a frozen monitor recorded a {r} episode {e:?} around its freeze \
+                     {monitor_window:?}"
+                );
+            }
         }
         return;
     }
@@ -906,14 +979,8 @@ fn check_episodes(
                     e.lost.abs_diff(fresh) <= 400 && e.recovered.is_some_and(|k| k <= fresh + 5)
                 }
                 _ => {
-                    // Lost at the first bad row; when the data cannot tell (the observer while
-                    // the controller is gone too: no torque says whether the feedforward is
-                    // there), when the monitor's liveness reading (every 100 ms) finds the node
-                    // dead: up to ~150 ticks later.
                     let c = cluster.expect("the fault's episode in the data");
-                    e.lost + 50 >= c.first
-                        && e.lost <= c.first + 150
-                        && e.recovered.is_some_and(|k| k > e.lost && k <= c.last + 51)
+                    explains(&c, e) && e.recovered.is_some()
                 }
             }
         };
@@ -1129,6 +1196,29 @@ fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
     let summary = read_json(&out.join("summary.json"));
     assert_eq!(u64_of(&summary, "plant_restarts"), 1, "{summary:#}");
     run.finish();
+}
+
+/// Which recorded episodes the data explains, on the numbers of the CI run that failed a
+/// monitor freeze for an episode the VM caused: the observer unscheduled from ≈1062, 81 bad
+/// rows 1082..=1162, recorded as lost 1082, recovered 1163.
+#[test]
+fn an_episode_is_explained_only_by_bad_rows_where_it_was_recorded() {
+    let c = Cluster {
+        first: 1082,
+        last: 1162,
+        bad_rows: 81,
+    };
+    let at = |lost, recovered| Episode { lost, recovered };
+    assert!(explains(&c, &at(1082, Some(1163))));
+    // Found dead by the 100 ms liveness reading, after the first bad row.
+    assert!(explains(&c, &at(1200, Some(1210))));
+    // Still lost when the run ended.
+    assert!(explains(&c, &at(1082, None)));
+    // Invented: before the rows went bad, long after, or recovered after they were good again.
+    assert!(!explains(&c, &at(1000, Some(1163))));
+    assert!(!explains(&c, &at(1300, Some(1310))));
+    assert!(!explains(&c, &at(1082, Some(1300))));
+    assert!(!explains(&c, &at(1100, Some(1090))));
 }
 
 #[test]
