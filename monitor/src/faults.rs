@@ -215,6 +215,34 @@ pub struct RunCounters {
     pub ticks_without_torque: u64,
 }
 
+/// What a monitor knows of the run's faults, for the monitor that continues the run after it
+/// (`monitor-state.json`): every role's episodes and counts so far, the loss still open, and
+/// the newest State, so that a plant restarted while no monitor watched is still a restart.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FaultRecord {
+    /// The plant.
+    pub plant: RoleRecord,
+    /// The controller.
+    pub controller: RoleRecord,
+    /// The observer.
+    pub observer: RoleRecord,
+    /// The monitor.
+    pub monitor: RoleRecord,
+    /// Epoch, tick and t of the newest State seen.
+    pub newest_state: Option<(u64, u64, f64)>,
+}
+
+/// One role of a [`FaultRecord`].
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RoleRecord {
+    /// Episodes and counts, restarts included.
+    pub faults: RoleFaults,
+    /// The last episode is still open: the plant epoch of its loss and, when known, the
+    /// CLOCK_MONOTONIC publication time there (ns; the clock is the machine's, so a later
+    /// process can still measure the outage from it).
+    pub open: Option<(u64, Option<u64>)>,
+}
+
 /// What the monitor prints on stderr when it happens.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FaultEvent {
@@ -387,6 +415,9 @@ pub struct FaultDetector {
     law: Law,
     tracks: [Track; 4],
     newest: Option<Seen>,
+    /// The newest State of the monitor this one continues ([`FaultDetector::restore`]): a
+    /// first State of another epoch is a plant restart.
+    restored_newest: Option<Seen>,
     /// The last row, waiting for its successor's flags (controller rule).
     prev_row: Option<RowObs>,
     /// The last row (observer rule).
@@ -411,6 +442,7 @@ impl FaultDetector {
             law: config.controller.law,
             tracks: Default::default(),
             newest: None,
+            restored_newest: None,
             prev_row: None,
             last_row: None,
             observer_rejoining: false,
@@ -430,6 +462,10 @@ impl FaultDetector {
     /// A restarted monitor: the run directory already held ticks up to `last_tick` (at
     /// `last_t_s`). Opens the monitor's episode; the first row recorded closes it.
     pub fn monitor_restarted(&mut self, last_tick: u64, last_t_s: f64) {
+        if self.tracks[Process::Monitor.index()].open {
+            // The monitor before was itself a restart that recorded nothing: one gap.
+            return;
+        }
         let (tick, t_s) = (last_tick + 1, last_t_s + self.period_s);
         self.open(
             Process::Monitor,
@@ -454,7 +490,7 @@ impl FaultDetector {
         };
         let track = &mut self.tracks[Process::Plant.index()];
         track.seen_alive = true;
-        match self.newest {
+        match self.newest.or_else(|| self.restored_newest.take()) {
             Some(old) if h.epoch != old.epoch => {
                 track.new_epochs += 1;
                 if !track.open {
@@ -463,7 +499,7 @@ impl FaultDetector {
                 }
                 self.recover(Process::Plant, p);
             }
-            Some(_) if track.open => {
+            _ if track.open => {
                 let published_after_death = !track.node_dead || h.publish_ns > track.dead_seen_ns;
                 if track.after_loss(&p, true) && published_after_death {
                     self.recover(Process::Plant, p);
@@ -603,13 +639,70 @@ impl FaultDetector {
         }
     }
 
+    /// What this detector knows, for a monitor that continues the run ([`FaultRecord`]).
+    #[must_use]
+    pub fn record(&self) -> FaultRecord {
+        let faults = self.faults(RunCounters::default());
+        let role = |r: Process, faults: &RoleFaults| RoleRecord {
+            faults: faults.clone(),
+            open: self.tracks[r.index()]
+                .open
+                .then(|| self.tracks[r.index()].faults.episodes.last())
+                .flatten()
+                .map(|e| (e.lost_epoch, e.lost_ns)),
+        };
+        FaultRecord {
+            plant: role(Process::Plant, &faults.plant),
+            controller: role(Process::Controller, &faults.controller),
+            observer: role(Process::Observer, &faults.observer),
+            monitor: role(Process::Monitor, &faults.monitor),
+            newest_state: self
+                .newest
+                .or(self.restored_newest)
+                .map(|s| (s.epoch, s.tick, s.t_s)),
+        }
+    }
+
+    /// Continues from the record of the monitor before this one (call first, before
+    /// [`FaultDetector::monitor_restarted`] and any sample): its episodes and counts come
+    /// first, a loss it left open is closed by this monitor's data as if it had seen it, and a
+    /// first State of another epoch than its newest is a plant restart. What it saw of
+    /// liveness (node ids) is not carried over: a controller or observer restarted while no
+    /// monitor ran is not counted.
+    pub fn restore(&mut self, record: &FaultRecord) {
+        for (role, r) in [
+            (Process::Plant, &record.plant),
+            (Process::Controller, &record.controller),
+            (Process::Observer, &record.observer),
+            (Process::Monitor, &record.monitor),
+        ] {
+            let t = &mut self.tracks[role.index()];
+            t.faults = r.faults.clone();
+            t.open = false;
+            if let (Some((epoch, lost_ns)), Some(e)) = (r.open, t.faults.episodes.last_mut()) {
+                e.lost_epoch = epoch;
+                e.lost_ns = lost_ns;
+                t.open = e.recovered_tick.is_none();
+            }
+        }
+        self.restored_newest = record.newest_state.map(|(epoch, tick, t_s)| Seen {
+            epoch,
+            tick,
+            t_s,
+            // Unknown: no silence is measured from it, and a loss at it has no outage time.
+            publish_ns: 0,
+            end_of_run: false,
+        });
+    }
+
     /// The tick after the newest State, where a plant that stopped was lost.
     fn after(&self, seen: &Seen) -> Point {
         Point {
             epoch: seen.epoch,
             tick: seen.tick + 1,
             t_s: seen.t_s + self.period_s,
-            publish_ns: Some(seen.publish_ns),
+            // 0: a restored State, whose publication time is not known.
+            publish_ns: (seen.publish_ns > 0).then_some(seen.publish_ns),
         }
     }
 
@@ -1299,6 +1392,98 @@ mod tests {
             events[1],
             "monitor recovered at tick 5300 (t=5.300s) after 300 ticks"
         );
+    }
+
+    /// The record a monitor leaves, through the JSON file, into the monitor after it.
+    fn continued(d: &FaultDetector) -> FaultDetector {
+        let json = serde_json::to_string(&d.record()).unwrap();
+        let mut next = detector();
+        next.restore(&serde_json::from_str(&json).unwrap());
+        next
+    }
+
+    #[test]
+    fn a_continuing_monitor_keeps_the_earlier_episodes_and_adds_its_own() {
+        let mut d = detector();
+        feed_controller_gap(&mut d, 0..40, &(10..20).collect::<Vec<_>>());
+        d.on_liveness(all_alive(), 0);
+        d.on_liveness(
+            Liveness {
+                node_ids: [Some(1), Some(9), Some(3), Some(4)],
+                ..all_alive()
+            },
+            0,
+        );
+        let before = d.faults(RunCounters::default());
+        assert_eq!(before.controller.restarts, 1);
+        // As summary.json shows them.
+        let json = |f: &RoleFaults| serde_json::to_value(f).unwrap();
+
+        let mut next = continued(&d);
+        let same = next.faults(RunCounters::default());
+        for r in Process::ALL {
+            assert_eq!(json(same.role(r)), json(before.role(r)), "{r}");
+        }
+        next.monitor_restarted(39, 0.039);
+        for k in 300..310 {
+            next.on_row(good(EPOCH, k));
+        }
+        let f = next.faults(RunCounters::default());
+        assert_eq!(
+            json(&f.controller),
+            json(&before.controller),
+            "the earlier episode, as it was"
+        );
+        assert_eq!(ticks(&f.monitor.episodes[0]), (40, Some(300)));
+        // A third monitor continues both.
+        let mut third = continued(&next);
+        third.monitor_restarted(309, 0.309);
+        third.on_row(good(EPOCH, 500));
+        let f = third.faults(RunCounters::default());
+        let gaps: Vec<_> = f.monitor.episodes.iter().map(ticks).collect();
+        assert_eq!(gaps, vec![(40, Some(300)), (310, Some(500))]);
+        assert_eq!((f.monitor.restarts, f.controller.restarts), (2, 1));
+    }
+
+    #[test]
+    fn a_loss_left_open_is_closed_by_the_next_monitors_data() {
+        let mut d = detector();
+        // The controller stops answering at tick 10; the monitor dies at 20.
+        feed_controller_gap(&mut d, 0..20, &(10..20).collect::<Vec<_>>());
+        assert_eq!(d.lost(), vec![(Process::Controller, 10)]);
+        let mut next = continued(&d);
+        assert_eq!(next.lost(), vec![(Process::Controller, 10)]);
+        next.monitor_restarted(19, 0.019);
+        feed_controller_gap(&mut next, 200..205, &[]);
+        let f = next.faults(RunCounters::default());
+        assert_eq!(ticks(&f.controller.episodes[0]), (10, Some(200)));
+        assert_eq!(f.controller.recoveries, 1);
+        // The outage is measured from the loss the earlier monitor saw.
+        let outage = f.controller.episodes[0].outage_s.unwrap();
+        assert!((outage - 0.19).abs() < 1e-9, "{outage}");
+        assert!(next.lost().is_empty());
+    }
+
+    #[test]
+    fn a_plant_restarted_while_no_monitor_watched_is_a_restart() {
+        let mut d = detector();
+        for k in 0..5 {
+            d.on_state(&state(EPOCH, k));
+        }
+        let mut next = continued(&d);
+        next.on_state(&state(EPOCH + 7, 0));
+        let f = next.faults(RunCounters::default());
+        assert_eq!(f.plant.restarts, 1);
+        let e = f.plant.episodes[0];
+        assert_eq!((ticks(&e), e.outage_s), ((5, Some(0)), None));
+        // The same epoch going on is no restart.
+        let mut same = continued(&d);
+        same.on_state(&state(EPOCH, 300));
+        assert!(same
+            .faults(RunCounters::default())
+            .plant
+            .episodes
+            .is_empty());
     }
 
     #[test]

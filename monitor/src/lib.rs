@@ -6,7 +6,8 @@
 //! * [`ise`]: the ISE indices (19)–(21);
 //! * [`summary`]: the run summary written as `summary.json`, including the per-tick torque
 //!   bound check;
-//! * [`faults`]: losses and recoveries of the processes (`faults` in `summary.json`).
+//! * [`faults`]: losses and recoveries of the processes (`faults` in `summary.json`);
+//! * [`handover`]: what a monitor leaves for the one that continues its run.
 //!
 //! ```
 //! use adrc_monitor::ise::Ise;
@@ -17,6 +18,7 @@
 #![deny(missing_docs)]
 
 pub mod faults;
+pub mod handover;
 pub mod ise;
 pub mod latency;
 pub mod live;

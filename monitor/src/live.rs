@@ -29,6 +29,7 @@ use adrc_common::gate::{Rejection, TickGate, Verdict};
 use adrc_common::sample::{Estimate, State, Torque};
 
 use crate::faults::{FaultDetector, FaultEvent, Faults, Process, RowObs, RunCounters};
+use crate::handover::{self, Handover};
 use crate::latency::LatencyHistogram;
 use crate::output::TICKS_FILE;
 use crate::record::{TickRecord, TicksWriter};
@@ -627,7 +628,8 @@ pub struct Recorder {
     state_gate: TickGate,
     torque_gate: TickGate,
     estimate_gate: TickGate,
-    /// Rejections decided here rather than by a gate (samples of an epoch already finished).
+    /// Rejections decided here rather than by a gate (samples of an epoch already finished),
+    /// and those of the monitors before this one ([`Recorder::take_over`]).
     extra_rejected: u64,
     plant_rejected: Cumulative,
     controller_rejected: Cumulative,
@@ -841,8 +843,9 @@ impl Recorder {
     /// whole run, not only this monitor's lifetime: the ISE, |q̃_v|, the largest torque and
     /// its bound, the flag counters, rows without torque, plant restarts (ticks starting
     /// over), lost ticks (gaps) and the timing histograms. What the files do not hold is not
-    /// restored: the applied-torque check, the observer's compute times and the earlier
-    /// monitor's own rejections and fault episodes. Use a recorder of its own that then goes into
+    /// restored: the applied-torque check and the observer's compute times (the earlier
+    /// monitor's own rejections and fault episodes come from its handover,
+    /// [`Recorder::take_over`]). Use a recorder of its own that then goes into
     /// [`Recorder::merge_earlier`], or call before the first live sample.
     pub fn replay_row(&mut self, record: &TickRecord, timing: Option<&TimingRow>) {
         if let Some(prev) = self.replayed_tick {
@@ -1037,6 +1040,23 @@ impl Recorder {
             ticks_without_torque: self.summary.ticks_without_torque(),
         }));
         s
+    }
+
+    /// What the monitor continuing this run needs that the logs do not hold.
+    #[must_use]
+    pub fn handover(&self) -> Handover {
+        Handover {
+            version: handover::VERSION,
+            faults: self.faults.record(),
+            monitor_rejected: self.rejected().monitor,
+        }
+    }
+
+    /// Continues from the handover of the monitor before this one: its fault episodes and
+    /// counts, its open losses, its own rejections. Call before any sample.
+    pub fn take_over(&mut self, earlier: &Handover) {
+        self.faults.restore(&earlier.faults);
+        self.extra_rejected += earlier.monitor_rejected;
     }
 
     /// The fault detector (fed by this recorder's States and rows; the caller adds the wall

@@ -7,8 +7,13 @@
 //! It also watches the other processes ([`adrc_monitor::faults`]): after every drain it checks
 //! the plant's silence against CLOCK_MONOTONIC, every [`LIVENESS_INTERVAL`] it reads which
 //! iceoryx2 nodes are alive, and it prints one line on stderr at each loss and recovery.
+//!
+//! A monitor started on a run directory that already holds logs continues them: it reads the
+//! rows back into its summary and takes over its predecessor's fault record
+//! ([`adrc_monitor::handover`], `monitor-state.json`, which every monitor rewrites after each
+//! flush of the logs).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -17,6 +22,7 @@ use adrc_ipc::clock::monotonic_ns;
 use adrc_ipc::service::{liveness, Liveness, Progress, Stream};
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
+use adrc_monitor::handover::{Handover, STATE_FILE};
 use adrc_monitor::live::{
     last_row, replay_run_logs, report, status_line, Drain, EarlierLogs, Recorder, RunLogs,
 };
@@ -63,6 +69,20 @@ fn run(args: &Args) -> Result<()> {
     if resumed {
         let lens = EarlierLogs::measure(out)
             .with_context(|| format!("cannot read the logs in {}", out.display()))?;
+        // Before anything else reaches the fault detector: the episodes come first.
+        match Handover::read(out) {
+            Ok(Some(h)) => rec.take_over(&h),
+            Ok(None) => eprintln!(
+                "monitor: warning: no {STATE_FILE} in {}: the earlier monitor's fault episodes \
+                 and own rejections are not in this summary",
+                out.display()
+            ),
+            // History is worth less than recording on: say so, and record.
+            Err(e) => eprintln!(
+                "monitor: warning: {e}; the earlier monitor's fault episodes and own \
+                 rejections are not in this summary"
+            ),
+        }
         // It was gone from the file's last tick on.
         let ticks = out.join(TICKS_FILE);
         if let Some((tick, t_s)) =
@@ -98,6 +118,7 @@ fn run(args: &Args) -> Result<()> {
     let mut rows_at_status = rec.rows();
     let mut grace = 0;
     let mut batch = Drain::default();
+    let mut handover = HandoverFile::default();
     let outcome = loop {
         if node.termination_requested() {
             eprintln!("monitor: stopping on request");
@@ -156,6 +177,9 @@ fn run(args: &Args) -> Result<()> {
             if let Err(e) = logs.flush() {
                 break Err(anyhow::Error::new(e).context("writing ticks.csv/timing.csv"));
             }
+            if let Err(e) = handover.write_if_changed(out, &rec) {
+                break Err(e);
+            }
         }
         if last_status.elapsed() >= status_every {
             let dt = last_status.elapsed().as_secs_f64();
@@ -176,6 +200,7 @@ fn run(args: &Args) -> Result<()> {
         eprintln!("monitor: {event}");
     }
     drop(logs);
+    handover.write_if_changed(out, &rec)?;
     let summary = rec.summary();
     output::write_summary(out, &summary).context("writing summary.json")?;
     rec.histograms()
@@ -217,6 +242,25 @@ fn merge_earlier(
         took.as_secs_f64() * 1e3
     );
     Ok(())
+}
+
+/// `monitor-state.json`, rewritten only when what it says changed (fault events and the
+/// monitor's own rejections are rare; the flushes are four a second).
+#[derive(Default)]
+struct HandoverFile {
+    written: Option<String>,
+}
+
+impl HandoverFile {
+    fn write_if_changed(&mut self, out: &Path, rec: &Recorder) -> Result<()> {
+        let json = rec.handover().to_json();
+        if self.written.as_deref() != Some(json.as_str()) {
+            Handover::write_json(out, &json)
+                .with_context(|| format!("writing {STATE_FILE} in {}", out.display()))?;
+            self.written = Some(json);
+        }
+        Ok(())
+    }
 }
 
 /// The live processes of the last liveness reading, for the status line.

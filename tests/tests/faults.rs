@@ -1198,6 +1198,93 @@ fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
     run.finish();
 }
 
+/// A restarted monitor continues its predecessor's fault record (`monitor-state.json`): the
+/// controller frozen for 0.6 s from tick 1500 and the monitor killed at tick 1900, in the
+/// middle of it (after two flushes of the loss). The summary the second monitor writes has the
+/// controller's episode lost where the first monitor saw it and recovered where the data shows
+/// it (the SIGCONT, tick ≈2100, after the second monitor was up at ≈2040), with the outage
+/// measured from the first monitor's loss; and the monitor's own gap.
+#[test]
+fn a_restarted_monitor_continues_the_fault_record() {
+    let _serial = machine_serial();
+    let mut run = Run::new("handover");
+    wait_for_quiet_machine(&run);
+    let config_path = run.write_config("config.toml", &fault_config());
+    let out = launch(
+        &mut run,
+        &config_path,
+        &[
+            "freeze:controller@k1500+0.6".into(),
+            "kill:monitor@k1900".into(),
+        ],
+    );
+    let summary = read_json(&out.join("summary.json"));
+    let faults = summary.get("faults").expect("summary.json has faults");
+    let controller = faults["controller"]["episodes"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    let monitor = episodes(faults, "monitor");
+    let rows = read_ticks(&out.join("ticks.csv"));
+    let first_torque_after = rows
+        .iter()
+        .filter(|r| r.tick > 1600 && r.has_torque())
+        .map(|r| r.tick)
+        .next();
+    eprintln!(
+        "measured: handover controller={controller:?} monitor={monitor:?} first torque after \
+         the freeze at {first_torque_after:?}"
+    );
+    let freeze = controller
+        .iter()
+        .find(|e| {
+            e["lost_tick"]
+                .as_u64()
+                .is_some_and(|k| k.abs_diff(1500) <= 20)
+        })
+        .unwrap_or_else(|| panic!("no controller episode near tick 1500: {faults:#}"));
+    let (lost, recovered) = (
+        freeze["lost_tick"].as_u64().unwrap(),
+        freeze["recovered_tick"].as_u64(),
+    );
+    let (gap_from, gap_to) = match monitor.as_slice() {
+        [m] => (m.lost, m.recovered.expect("the monitor's gap closed")),
+        _ => panic!("one monitor episode: {monitor:?}"),
+    };
+    assert!(
+        lost < gap_from,
+        "the controller was lost at {lost}, before the monitor's gap {gap_from}..{gap_to}: only \
+         the first monitor saw it"
+    );
+    let first = first_torque_after.expect("torque after the freeze");
+    assert!(
+        first > gap_to,
+        "the controller's torque came back at {first}, before the second monitor's first row \
+         {gap_to}: the freeze did not outlast the gap"
+    );
+    // The first torque after the SIGCONT may still reach the plant after its deadline (the
+    // rule counts that tick missed): recovered there or within a few ticks.
+    assert!(
+        recovered.is_some_and(|k| (first..=first + 3).contains(&k)),
+        "the second monitor closes the loss at the first tick answered again (torque from \
+         {first} on), not at {recovered:?}"
+    );
+    let outage = freeze["outage_s"].as_f64().expect("outage_s");
+    assert!(
+        (outage - (first - lost) as f64 * 1e-3).abs() < 0.05,
+        "outage {outage} s against ticks {lost}..{first}"
+    );
+    assert_eq!(
+        role_count(faults, "controller", "restarts"),
+        0,
+        "{faults:#}"
+    );
+    assert_eq!(role_count(faults, "monitor", "restarts"), 1, "{faults:#}");
+    let state = read_json(&out.join("monitor-state.json"));
+    assert_eq!(state["version"], 1, "{state:#}");
+    run.finish();
+}
+
 /// Which recorded episodes the data explains, on the numbers of the CI run that failed a
 /// monitor freeze for an episode the VM caused: the observer unscheduled from ≈1062, 81 bad
 /// rows 1082..=1162, recorded as lost 1082, recovered 1163.

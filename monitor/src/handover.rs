@@ -1,0 +1,136 @@
+//! What a monitor leaves in the run directory for the monitor that continues the run after it
+//! (`monitor-state.json`): what `ticks.csv` and `timing.csv` cannot tell, the fault episodes
+//! and counts ([`FaultRecord`]) and the monitor's own rejections.
+//!
+//! Rewritten atomically (temporary file and rename) after each flush of the logs, whenever it
+//! changed, so that like the rows it is at most one flush interval old when the monitor is
+//! killed, and never half written.
+
+use std::io;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::faults::FaultRecord;
+use crate::output::write_atomically;
+
+/// The file in a run directory.
+pub const STATE_FILE: &str = "monitor-state.json";
+/// The layout of [`Handover`]; a file of another version is not read.
+pub const VERSION: u32 = 1;
+
+/// The state a monitor hands over.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Handover {
+    /// [`VERSION`].
+    pub version: u32,
+    /// Fault episodes, counts, the losses still open.
+    pub faults: FaultRecord,
+    /// Samples the monitors of this run so far rejected themselves (the other processes'
+    /// rejections travel in the sample headers and need no handing over).
+    pub monitor_rejected: u64,
+}
+
+/// Why a handover could not be read.
+#[derive(Debug, Error)]
+pub enum HandoverError {
+    /// The file exists but cannot be read.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// Why.
+        source: io::Error,
+    },
+    /// Not a handover of this layout.
+    #[error("{path} is not a monitor state of version {VERSION}: {reason}")]
+    Malformed {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+impl Handover {
+    /// The JSON written to the file.
+    #[must_use]
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a handover is plain data")
+    }
+
+    /// Writes `dir/monitor-state.json` from `json` (see [`Handover::to_json`]).
+    pub fn write_json(dir: &Path, json: &str) -> io::Result<()> {
+        write_atomically(&dir.join(STATE_FILE), json.as_bytes())
+    }
+
+    /// Reads `dir/monitor-state.json`; `None` when there is none (the monitor before was
+    /// killed before its first flush).
+    pub fn read(dir: &Path) -> Result<Option<Handover>, HandoverError> {
+        let path = dir.join(STATE_FILE);
+        let text = match std::fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+            Err(source) => {
+                return Err(HandoverError::Io {
+                    path: path.display().to_string(),
+                    source,
+                })
+            }
+        };
+        let malformed = |reason: String| HandoverError::Malformed {
+            path: path.display().to_string(),
+            reason,
+        };
+        let h: Handover = serde_json::from_str(&text).map_err(|e| malformed(e.to_string()))?;
+        if h.version != VERSION {
+            return Err(malformed(format!("version {}", h.version)));
+        }
+        Ok(Some(h))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dir(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("adrc-handover-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn round_trip_and_absence() {
+        let d = dir("rt");
+        assert!(Handover::read(&d).unwrap().is_none());
+        let mut h = Handover {
+            version: VERSION,
+            monitor_rejected: 7,
+            ..Handover::default()
+        };
+        h.faults.newest_state = Some((3, 4000, 4.0));
+        h.faults.controller.open = Some((3, Some(12)));
+        Handover::write_json(&d, &h.to_json()).unwrap();
+        assert_eq!(Handover::read(&d).unwrap(), Some(h));
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn another_version_or_garbage_is_refused_by_name() {
+        let d = dir("bad");
+        let h = Handover {
+            version: VERSION + 1,
+            ..Handover::default()
+        };
+        Handover::write_json(&d, &h.to_json()).unwrap();
+        let e = Handover::read(&d).unwrap_err().to_string();
+        assert!(e.contains(STATE_FILE) && e.contains("version 2"), "{e}");
+        std::fs::write(d.join(STATE_FILE), "{ not json").unwrap();
+        let e = Handover::read(&d).unwrap_err().to_string();
+        assert!(e.contains("is not a monitor state of version 1"), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
