@@ -241,6 +241,9 @@ pub struct RoleRecord {
     /// CLOCK_MONOTONIC publication time there (ns; the clock is the machine's, so a later
     /// process can still measure the outage from it).
     pub open: Option<(u64, Option<u64>)>,
+    /// The iceoryx2 node id of the last liveness reading that saw the role alive: another id
+    /// at the next monitor's first reading is a process restarted while no monitor watched.
+    pub node_id: Option<NodeId>,
 }
 
 /// What the monitor prints on stderr when it happens.
@@ -650,6 +653,7 @@ impl FaultDetector {
                 .then(|| self.tracks[r.index()].faults.episodes.last())
                 .flatten()
                 .map(|e| (e.lost_epoch, e.lost_ns)),
+            node_id: self.tracks[r.index()].node_id,
         };
         FaultRecord {
             plant: role(Process::Plant, &faults.plant),
@@ -666,9 +670,8 @@ impl FaultDetector {
     /// Continues from the record of the monitor before this one (call first, before
     /// [`FaultDetector::monitor_restarted`] and any sample): its episodes and counts come
     /// first, a loss it left open is closed by this monitor's data as if it had seen it, and a
-    /// first State of another epoch than its newest is a plant restart. What it saw of
-    /// liveness (node ids) is not carried over: a controller or observer restarted while no
-    /// monitor ran is not counted.
+    /// first State of another epoch than its newest is a plant restart, and so is, for any
+    /// role, a node id other than the last one it saw alive.
     pub fn restore(&mut self, record: &FaultRecord) {
         for (role, r) in [
             (Process::Plant, &record.plant),
@@ -678,6 +681,7 @@ impl FaultDetector {
         ] {
             let t = &mut self.tracks[role.index()];
             t.faults = r.faults.clone();
+            t.node_id = r.node_id;
             t.open = false;
             if let (Some((epoch, lost_ns)), Some(e)) = (r.open, t.faults.episodes.last_mut()) {
                 e.lost_epoch = epoch;
@@ -1462,6 +1466,25 @@ mod tests {
         let outage = f.controller.episodes[0].outage_s.unwrap();
         assert!((outage - 0.19).abs() < 1e-9, "{outage}");
         assert!(next.lost().is_empty());
+    }
+
+    #[test]
+    fn a_process_restarted_while_no_monitor_watched_is_a_restart() {
+        let mut d = detector();
+        d.on_state(&state(EPOCH, 0));
+        d.on_liveness(all_alive(), 0);
+        // The controller came back as another node while no monitor ran; the rest did not.
+        let mut next = continued(&d);
+        next.on_liveness(
+            Liveness {
+                node_ids: [Some(1), Some(9), Some(3), Some(4)],
+                ..all_alive()
+            },
+            0,
+        );
+        let f = next.faults(RunCounters::default());
+        let restarts: Vec<u64> = Process::ALL.iter().map(|&r| f.role(r).restarts).collect();
+        assert_eq!(restarts, vec![0, 1, 0, 0]);
     }
 
     #[test]

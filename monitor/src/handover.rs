@@ -113,6 +113,8 @@ mod tests {
         };
         h.faults.newest_state = Some((3, 4000, 4.0));
         h.faults.controller.open = Some((3, Some(12)));
+        // iceoryx2's node ids use all 128 bits.
+        h.faults.observer.node_id = Some(u128::MAX - 5);
         Handover::write_json(&d, &h.to_json()).unwrap();
         assert_eq!(Handover::read(&d).unwrap(), Some(h));
         std::fs::remove_dir_all(&d).unwrap();
