@@ -728,18 +728,20 @@ fn fault_test(action: Action, roles: &[&str]) {
                 .iter()
                 .map(|c| {
                     let from = c.first.saturating_sub(60);
-                    let at = |w: Option<(u64, f64)>| {
-                        w.map_or("?".to_string(), |(k, ms)| format!("{ms:.1} ms at tick {k}"))
+                    let at = |w: Option<(u64, f64)>, what: &str| {
+                        w.map_or(format!("? {what}"), |(k, ms)| {
+                            format!("{ms:.1} ms {what} (tick {k})")
+                        })
                     };
                     // A late plant points at core 0, an old estimate at the observer.
                     format!(
-                        "{}..={} ({} bad rows; before/in it the worst plant wake-up was {} late, \
-                         the oldest estimate used {} old)",
+                        "{}..={} ({} bad rows; before/in it the worst plant wake-up {}, the \
+                         oldest estimate used {})",
                         c.first,
                         c.last,
                         c.bad_rows,
-                        at(worst_lateness(&late, from, c.last)),
-                        at(worst_lateness(&estimate_age, from, c.last)),
+                        at(worst_lateness(&late, from, c.last), "late"),
+                        at(worst_lateness(&estimate_age, from, c.last), "old"),
                     )
                 })
                 .collect();
