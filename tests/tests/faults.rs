@@ -1201,11 +1201,12 @@ fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
 }
 
 /// A restarted monitor continues its predecessor's fault record (`monitor-state.json`): the
-/// controller frozen for 0.6 s from tick 1500 and the monitor killed at tick 1900, in the
-/// middle of it (after two flushes of the loss). The summary the second monitor writes has the
-/// controller's episode lost where the first monitor saw it and recovered where the data shows
-/// it (the SIGCONT, tick ≈2100, after the second monitor was up at ≈2040), with the outage
-/// measured from the first monitor's loss; and the monitor's own gap.
+/// controller frozen for 1 s from tick 1500 and the monitor killed at tick 1850, in the
+/// middle of it (at least one flush, 0.25 s, after the loss was seen). The summary the second
+/// monitor writes has the controller's episode lost where the first monitor saw it and
+/// recovered where the data shows it (the SIGCONT, tick ≈2500, long after the second monitor
+/// was up at ≈1990), with the outage measured from the first monitor's loss; and the
+/// monitor's own gap.
 #[test]
 fn a_restarted_monitor_continues_the_fault_record() {
     let _serial = machine_serial();
@@ -1216,8 +1217,8 @@ fn a_restarted_monitor_continues_the_fault_record() {
         &mut run,
         &config_path,
         &[
-            "freeze:controller@k1500+0.6".into(),
-            "kill:monitor@k1900".into(),
+            "freeze:controller@k1500+1.0".into(),
+            "kill:monitor@k1850".into(),
         ],
     );
     let summary = read_json(&out.join("summary.json"));
