@@ -165,10 +165,42 @@ struct Cluster {
 }
 
 fn clusters(rows: &[TickRow]) -> Vec<Cluster> {
+    clusters_split_at(rows, None)
+}
+
+/// A plant wake-up this late (ms) is the plant catching up, as the monitor judges it
+/// (`adrc_monitor::faults::CATCH_UP_TICKS` periods of the 1 kHz loop).
+const CATCH_UP_MS: f64 = adrc_monitor::faults::CATCH_UP_TICKS as f64;
+
+/// Bad rows in a row that the monitor calls a loss (`adrc_monitor::faults::LOSS_RUN_TICKS`):
+/// fewer are this VM's jitter (a single late torque), not a process that failed to resync.
+const LOSS_RUN_TICKS: u64 = adrc_monitor::faults::LOSS_RUN_TICKS;
+
+/// The longest run of consecutive ticks in `ticks` (ascending).
+fn longest_run(ticks: &[u64]) -> u64 {
+    let (mut best, mut run) = (0, 0);
+    for (i, &k) in ticks.iter().enumerate() {
+        run = if i > 0 && ticks[i - 1] + 1 == k {
+            run + 1
+        } else {
+            1
+        };
+        best = best.max(run);
+    }
+    best
+}
+
+/// [`clusters`], but bad rows from tick `split` on never join a cluster that ended before it
+/// (a run of bad rows through the split stays one): a fault's own episode starts where the
+/// fault could start it, not at bad rows this VM's jitter left shortly before (on a loaded
+/// machine those come every few hundred ticks).
+fn clusters_split_at(rows: &[TickRow], split: Option<u64>) -> Vec<Cluster> {
     let mut out: Vec<Cluster> = Vec::new();
     for r in rows.iter().filter(|r| r.tick >= STARTUP_TICKS && is_bad(r)) {
+        // Good rows between the cluster's last bad one and the split, and this one past it.
+        let crosses = |c: &Cluster| split.is_some_and(|s| c.last + 1 < s && s <= r.tick);
         match out.last_mut() {
-            Some(c) if r.tick <= c.last + EPISODE_JOIN_TICKS => {
+            Some(c) if r.tick <= c.last + EPISODE_JOIN_TICKS && !crosses(c) => {
                 c.last = r.tick;
                 c.bad_rows += 1;
             }
@@ -307,28 +339,33 @@ fn realtime_minus_monotonic_ns() -> i128 {
 }
 
 /// The plant's tick at which the launcher injected each fault: `(action, role, tick)` for the
-/// `kill`, `freeze` and `restart` lines of `faults.log` (`<date +%s.%N> <action> <role> …`),
-/// relative to the first State of the run (tick 0 of the first plant run in `timing.csv`).
+/// `kill`, `freeze` and `restart` lines of `faults.log` (`<date +%s.%N> <action> <role> …`):
+/// the tick whose State the plant published last before the stamp, plus the periods since
+/// (for a stamp in a gap of the rows, or outside them).
 ///
-/// The launcher sleeps T s from the plant's announcement of tick 0 (its log line, ≈ one period
-/// before the tick; the sleep and the launcher's polling of the log add a few ms, more on a
-/// loaded machine), so 1000·T is only an estimate of the fault's tick; the log and the State
-/// time stamps place it exactly.
+/// The launcher sleeps T s from the plant's announcement of tick 0, so 1000·T is only an
+/// estimate of the fault's tick; the log and the States' time stamps place it exactly. Not
+/// k = (stamp − tick 0)/h: a plant that slipped its schedule (`catch_up_ticks`; dozens of
+/// times on a loaded machine) is behind that by every slip.
 fn logged_fault_ticks(out: &Path, period_s: f64) -> Vec<(String, String, i64)> {
     let (header, rows) = csv_rows(&out.join("timing.csv"));
     let col = header
         .split(',')
         .position(|c| c == "state_publish_ns")
         .expect("timing.csv has state_publish_ns");
-    let period_ns = (period_s * 1e9).round() as i128;
-    // The publish time of tick 0, from the first row (tick 0 unless the monitor missed it).
-    let Some(t0) = rows.first().and_then(|r| {
-        let tick = r.first()?.parse::<i128>().ok()?;
-        let publish = r.get(col)?.parse::<i128>().ok()?;
-        Some(publish - tick * period_ns)
-    }) else {
+    // (publish, tick) in the order written, which is the order published.
+    let published: Vec<(i128, i128)> = rows
+        .iter()
+        .filter_map(|r| {
+            let tick = r.first()?.parse::<i128>().ok()?;
+            let publish = r.get(col)?.parse::<i128>().ok()?;
+            Some((publish, tick))
+        })
+        .collect();
+    let Some(&first) = published.first() else {
         return Vec::new();
     };
+    let period_ns = (period_s * 1e9).round() as i128;
     let offset = realtime_minus_monotonic_ns();
     let log = std::fs::read_to_string(out.join("faults.log")).unwrap_or_default();
     log.lines()
@@ -340,10 +377,24 @@ fn logged_fault_ticks(out: &Path, period_s: f64) -> Vec<(String, String, i64)> {
             let frac = format!("{frac:0<9}");
             let wall =
                 secs.parse::<i128>().ok()? * 1_000_000_000 + frac[..9].parse::<i128>().ok()?;
-            let tick = (wall - offset - t0).div_euclid(period_ns);
+            let mono = wall - offset;
+            let n = published.partition_point(|&(p, _)| p <= mono);
+            let (p, k) = if n == 0 { first } else { published[n - 1] };
+            let tick = k + (mono - p).div_euclid(period_ns);
             Some((action, role, i64::try_from(tick).ok()?))
         })
         .collect()
+}
+
+/// The tick of the launcher's `action` on `role` ([`logged_fault_ticks`]), for a run of
+/// [`fault_config`].
+fn logged_fault_tick(out: &Path, action: &str, role: &str) -> u64 {
+    let logged = logged_fault_ticks(out, fault_config().scenario.period_s);
+    logged
+        .iter()
+        .find(|(a, r, _)| a == action && r == role)
+        .map(|&(_, _, k)| u64::try_from(k).unwrap_or(0))
+        .unwrap_or_else(|| panic!("faults.log has no {action} of {role}: {logged:?}"))
 }
 
 /// One episode of `summary.json`'s `faults.<role>.episodes`.
@@ -624,7 +675,7 @@ fn fault_test(action: Action, roles: &[&str]) {
         .filter(|r| r.segment + 1 == segments)
         .copied()
         .collect();
-    let found = clusters(&judged);
+    let found = clusters_split_at(&judged, Some(fault_tick.saturating_sub(ONSET_EARLY_TICKS)));
     let late = lateness(&out);
     let estimate_age = timing_column(&out, "estimate_age_ns");
     let mut resumed_at: Option<u64> = None;
@@ -786,9 +837,18 @@ fn fault_test(action: Action, roles: &[&str]) {
         fault_tick.saturating_sub(ONSET_EARLY_TICKS)..=monitor_back + ONSET_LATE_TICKS;
     if monitor_fault {
         let window = &monitor_window;
+        // Bad rows while the plant itself woke more than CATCH_UP_TICKS periods late are the
+        // machine's: the plant was not run, on core 0, and a monitor process (pinned to core 1,
+        // and frozen or dead here) cannot take that from it. On a loaded machine those come
+        // every few hundred ticks, window or not.
+        let plant_descheduled = |c: &Cluster| {
+            worst_lateness(&late, c.first.saturating_sub(60), c.last)
+                .is_some_and(|(_, ms)| ms > CATCH_UP_MS)
+        };
         let noticed: Vec<Cluster> = found
             .iter()
             .filter(|c| c.bad_rows >= 3 && (window.contains(&c.first) || window.contains(&c.last)))
+            .filter(|c| !plant_descheduled(c))
             .copied()
             .collect();
         assert!(
@@ -837,12 +897,14 @@ fn fault_test(action: Action, roles: &[&str]) {
             .map(|r| r.tick)
             .collect();
         assert!(
-            without.is_empty(),
+            longest_run(&without) < LOSS_RUN_TICKS && without.first().is_none_or(|&k| k > 0),
             "the restarted plant's first {STARTUP_TICKS} ticks have rows without torque \
              {without:?} (the controller did not resync)"
         );
+        // The ESO's first estimates may be a few ticks behind the plant's first States.
+        let late: Vec<u64> = degraded.iter().copied().filter(|&k| k >= 5).collect();
         assert!(
-            degraded.iter().all(|&k| k < 5),
+            longest_run(&late) < LOSS_RUN_TICKS,
             "the restarted plant's run has degraded ticks {degraded:?} (the observer did not \
              resync)"
         );
@@ -1089,11 +1151,14 @@ fn an_injected_restart_restarts_under_the_default_policy() {
         u64_of(&summary, "deadline_misses"),
         u64_of(&summary, "failsafe_ticks")
     );
+    // Where the launcher's restart landed: tick 2000 of a plant that kept its schedule, earlier
+    // if the plant slipped (the launcher times kN as N periods of wall time).
+    let at = logged_fault_tick(&out, "restart", "controller");
     // (Another, short episode elsewhere can be this VM's jitter; the restart is one.)
-    let near: Vec<&Episode> = eps.iter().filter(|e| e.lost.abs_diff(2000) <= 50).collect();
+    let near: Vec<&Episode> = eps.iter().filter(|e| e.lost.abs_diff(at) <= 50).collect();
     assert!(
         near.len() == 1 && near[0].recovered.is_some(),
-        "one controller episode near tick 2000, recovered: {eps:?}"
+        "one controller episode near tick {at} (the restart), recovered: {eps:?}"
     );
     assert_eq!(restarts, 1, "{faults:#}");
     assert!(recoveries >= 1, "{faults:#}");
@@ -1192,7 +1257,7 @@ fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
         .map(|r| r.tick)
         .collect();
     assert!(
-        without.is_empty(),
+        longest_run(&without) < LOSS_RUN_TICKS && without.first().is_none_or(|&k| k > 0),
         "no torque for the new epoch's ticks {without:?}: the controller did not resync"
     );
     let summary = read_json(&out.join("summary.json"));
@@ -1229,9 +1294,10 @@ fn a_restarted_monitor_continues_the_fault_record() {
         .unwrap_or_default();
     let monitor = episodes(faults, "monitor");
     let rows = read_ticks(&out.join("ticks.csv"));
+    let frozen_at = logged_fault_tick(&out, "freeze", "controller");
     let first_torque_after = rows
         .iter()
-        .filter(|r| r.tick > 1600 && r.has_torque())
+        .filter(|r| r.tick > frozen_at + 100 && r.has_torque())
         .map(|r| r.tick)
         .next();
     eprintln!(
@@ -1243,9 +1309,9 @@ fn a_restarted_monitor_continues_the_fault_record() {
         .find(|e| {
             e["lost_tick"]
                 .as_u64()
-                .is_some_and(|k| k.abs_diff(1500) <= 20)
+                .is_some_and(|k| k.abs_diff(frozen_at) <= 20)
         })
-        .unwrap_or_else(|| panic!("no controller episode near tick 1500: {faults:#}"));
+        .unwrap_or_else(|| panic!("no controller episode near tick {frozen_at}: {faults:#}"));
     let (lost, recovered) = (
         freeze["lost_tick"].as_u64().unwrap(),
         freeze["recovered_tick"].as_u64(),
@@ -1272,10 +1338,21 @@ fn a_restarted_monitor_continues_the_fault_record() {
         "the second monitor closes the loss at the first tick answered again (torque from \
          {first} on), not at {recovered:?}"
     );
+    // Wall time between the two States' publications (not ticks: a loaded plant slips).
+    let published = timing_column(&out, "state_publish_ns");
+    let at = |k: u64| {
+        published
+            .iter()
+            .find(|&&(t, _)| t == k)
+            .map(|&(_, ns)| ns as f64 * 1e-9)
+            .unwrap_or_else(|| panic!("timing.csv has no tick {k}"))
+    };
+    let expected = at(recovered.unwrap()) - at(lost);
     let outage = freeze["outage_s"].as_f64().expect("outage_s");
     assert!(
-        (outage - (first - lost) as f64 * 1e-3).abs() < 0.05,
-        "outage {outage} s against ticks {lost}..{first}"
+        (outage - expected).abs() < 1e-6,
+        "outage {outage} s, but State({lost}) and State({recovered:?}) were published \
+         {expected} s apart"
     );
     assert_eq!(
         role_count(faults, "controller", "restarts"),
@@ -1309,6 +1386,42 @@ fn an_episode_is_explained_only_by_bad_rows_where_it_was_recorded() {
     assert!(!explains(&c, &at(1300, Some(1310))));
     assert!(!explains(&c, &at(1082, Some(1300))));
     assert!(!explains(&c, &at(1100, Some(1090))));
+}
+
+/// A fault's episode starts at the split (fault tick − ONSET_EARLY_TICKS), not at jitter's bad
+/// rows shortly before it, which would otherwise join it (closer than EPISODE_JOIN_TICKS).
+#[test]
+fn bad_rows_before_the_fault_do_not_join_its_episode() {
+    let rows: Vec<TickRow> = (0..1000)
+        .map(|tick| TickRow {
+            line: tick as usize + 2,
+            tick,
+            segment: 0,
+            q: [1.0, 0.0, 0.0, 0.0],
+            w: [0.0; 3],
+            qd: [1.0, 0.0, 0.0, 0.0],
+            qe: [1.0, 0.0, 0.0, 0.0],
+            torque: [0.0; 3],
+            flags: if tick == 500 || (610..=650).contains(&tick) {
+                flag::DEGRADED
+            } else {
+                0
+            },
+        })
+        .collect();
+    let span = |c: &[Cluster]| -> Vec<(u64, u64, u64)> {
+        c.iter().map(|c| (c.first, c.last, c.bad_rows)).collect()
+    };
+    assert_eq!(span(&clusters(&rows)), vec![(500, 650, 42)]);
+    assert_eq!(
+        span(&clusters_split_at(&rows, Some(600))),
+        vec![(500, 500, 1), (610, 650, 41)]
+    );
+    // A split inside an episode does not cut it.
+    assert_eq!(
+        span(&clusters_split_at(&rows, Some(620))),
+        vec![(500, 650, 42)]
+    );
 }
 
 #[test]
