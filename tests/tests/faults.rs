@@ -56,7 +56,7 @@ use adrc_common::config::{Config, Law, Mode};
 use serde_json::Value;
 use support::{
     attitude_errors, csv_rows, flag, fnv1a, machine_serial, read_json, read_ticks, scenario,
-    start_loop, wait_for_other_loops, Run, TickRow, XorShift,
+    start_loop, wait_for_other_loops, MachineGuard, Run, TickRow, XorShift,
 };
 
 /// Horizon of every run, s.
@@ -480,17 +480,24 @@ fn launch(run: &mut Run, config: &Path, faults: &[String]) -> PathBuf {
     run.launch(config, extra, RUN_TIMEOUT, &what)
 }
 
+/// The start of every test that runs a loop: the machine to itself (no other test of this kind,
+/// no other loop left running), a run of its own prefix, and `config` written into it.
+fn quiet_run(name: &str, config: &Config) -> (MachineGuard, Run, PathBuf) {
+    let serial = machine_serial();
+    let run = Run::new(name);
+    wait_for_quiet_machine(&run);
+    let config_path = run.write_config("config.toml", config);
+    (serial, run, config_path)
+}
+
 /// One fault test: `action` on every role of `roles` at the test's T.
 fn fault_test(action: Action, roles: &[&str]) {
-    let _serial = machine_serial();
     let name = format!("{}-{}", action.name(), roles.join("-"));
     let seed = suite_seed();
     let t = fault_time(&name);
     eprintln!("fault seed {seed} (ADRC_FAULT_SEED={seed} repeats it): {name} at T = {t:.3} s");
-    let mut run = Run::new(&name);
-    wait_for_quiet_machine(&run);
     let config = fault_config();
-    let config_path = run.write_config("config.toml", &config);
+    let (_serial, mut run, config_path) = quiet_run(&name, &config);
     let specs: Vec<String> = roles
         .iter()
         .map(|r| match action {
@@ -1120,18 +1127,13 @@ fn sigkill_of_controller_and_observer_at_once() {
     fault_test(Action::Kill, &["controller", "observer"]);
 }
 
-/// The recovery rule on synthetic rows: an excursion that a later, separate episode explains is
-/// excused (unless strict); an unexplained one moves the recovery past it.
 /// `--fault restart:NAME@T` restarts a process whatever the restart policy says: under the
 /// launcher's default `--restart never` the controller is stopped (SIGTERM) at tick ≈2000 and
 /// started again at once; the launcher exits 0, `pids/controller.pid` names the new process,
 /// and the monitor records one loss, one recovery and one restart of the controller.
 #[test]
 fn an_injected_restart_restarts_under_the_default_policy() {
-    let _serial = machine_serial();
-    let mut run = Run::new("restart-controller");
-    wait_for_quiet_machine(&run);
-    let config_path = run.write_config("config.toml", &fault_config());
+    let (_serial, mut run, config_path) = quiet_run("restart-controller", &fault_config());
     let out = run.launch(
         &config_path,
         vec!["--fault".into(), "restart:controller@k2000".into()],
@@ -1179,10 +1181,7 @@ fn an_injected_restart_restarts_under_the_default_policy() {
 /// (or spins) on; a busy machine gives a process less CPU time, not more.
 #[test]
 fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
-    let _serial = machine_serial();
-    let mut run = Run::new("idle-cpu");
-    wait_for_quiet_machine(&run);
-    let config = run.write_config("config.toml", &scenario(3.0, Mode::Realtime));
+    let (_serial, mut run, config) = quiet_run("idle-cpu", &scenario(3.0, Mode::Realtime));
     let out = run.path("loop");
     start_loop(&mut run, &config, Mode::Realtime, Law::Adrc, &out);
     let window = Duration::from_secs(2);
@@ -1274,10 +1273,7 @@ fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
 /// monitor's own gap.
 #[test]
 fn a_restarted_monitor_continues_the_fault_record() {
-    let _serial = machine_serial();
-    let mut run = Run::new("handover");
-    wait_for_quiet_machine(&run);
-    let config_path = run.write_config("config.toml", &fault_config());
+    let (_serial, mut run, config_path) = quiet_run("handover", &fault_config());
     let out = launch(
         &mut run,
         &config_path,
@@ -1388,26 +1384,28 @@ fn an_episode_is_explained_only_by_bad_rows_where_it_was_recorded() {
     assert!(!explains(&c, &at(1100, Some(1090))));
 }
 
+/// Row `tick` of a synthetic run: attitude error |q̃_v| = `qv` on axis 1, flagged degraded
+/// (a bad row) or not.
+fn synthetic_row(tick: u64, qv: f64, bad: bool) -> TickRow {
+    TickRow {
+        line: tick as usize + 2,
+        tick,
+        segment: 0,
+        q: [1.0, 0.0, 0.0, 0.0],
+        w: [0.0; 3],
+        qd: [1.0, 0.0, 0.0, 0.0],
+        qe: [(1.0 - qv * qv).sqrt(), qv, 0.0, 0.0],
+        torque: [0.0; 3],
+        flags: if bad { flag::DEGRADED } else { 0 },
+    }
+}
+
 /// A fault's episode starts at the split (fault tick − ONSET_EARLY_TICKS), not at jitter's bad
 /// rows shortly before it, which would otherwise join it (closer than EPISODE_JOIN_TICKS).
 #[test]
 fn bad_rows_before_the_fault_do_not_join_its_episode() {
     let rows: Vec<TickRow> = (0..1000)
-        .map(|tick| TickRow {
-            line: tick as usize + 2,
-            tick,
-            segment: 0,
-            q: [1.0, 0.0, 0.0, 0.0],
-            w: [0.0; 3],
-            qd: [1.0, 0.0, 0.0, 0.0],
-            qe: [1.0, 0.0, 0.0, 0.0],
-            torque: [0.0; 3],
-            flags: if tick == 500 || (610..=650).contains(&tick) {
-                flag::DEGRADED
-            } else {
-                0
-            },
-        })
+        .map(|k| synthetic_row(k, 0.0, k == 500 || (610..=650).contains(&k)))
         .collect();
     let span = |c: &[Cluster]| -> Vec<(u64, u64, u64)> {
         c.iter().map(|c| (c.first, c.last, c.bad_rows)).collect()
@@ -1424,19 +1422,11 @@ fn bad_rows_before_the_fault_do_not_join_its_episode() {
     );
 }
 
+/// The recovery rule on synthetic rows: an excursion that a later, separate episode explains is
+/// excused (unless strict); an unexplained one moves the recovery past it.
 #[test]
 fn recovery_rule_excuses_only_excursions_a_later_episode_explains() {
-    let row = |tick: u64, qv: f64, bad: bool| TickRow {
-        line: tick as usize + 2,
-        tick,
-        segment: 0,
-        q: [1.0, 0.0, 0.0, 0.0],
-        w: [0.0; 3],
-        qd: [1.0, 0.0, 0.0, 0.0],
-        qe: [(1.0 - qv * qv).sqrt(), qv, 0.0, 0.0],
-        torque: [0.0; 3],
-        flags: if bad { flag::DEGRADED } else { 0 },
-    };
+    let row = synthetic_row;
     // Fault episode 100..=199 (error 0.5), recovered below 1e-2 from 300; a separate episode
     // 600..=640 drives the error to 0.05 over 610..=800.
     let rows: Vec<TickRow> = (0..1200)
