@@ -6,7 +6,8 @@
 #                     [--restart never|on-failure] [--restart-delay S] [--max-restarts N]
 #                     [--fault kill:NAME@WHEN | freeze:NAME@WHEN+D | restart:NAME@WHEN]...
 #
-# WHEN is T (seconds after the plant's tick 0) or kN (tick N, converted with the period).
+# WHEN is T (wall-clock seconds after the plant's tick 0) or kN (N periods of it: tick N while the
+# plant keeps its schedule).
 #
 # With no arguments: the paper scenario (config/paper.toml) in realtime at 1 kHz into a fresh
 # run directory runs/<date>-<mode>. Waits for the plant to finish the horizon and the monitor to
@@ -30,7 +31,7 @@ restart_delay=0.1
 max_restarts=5
 faults=()
 
-usage() { sed -n '2,15p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,16p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch: error: $*" >&2; exit 2; }
 
 while [ $# -gt 0 ]; do

@@ -216,8 +216,9 @@ pub struct RunCounters {
 }
 
 /// What a monitor knows of the run's faults, for the monitor that continues the run after it
-/// (`monitor-state.json`): every role's episodes and counts so far, the loss still open, and
-/// the newest State, so that a plant restarted while no monitor watched is still a restart.
+/// (`monitor-state.json`): every role's episodes and counts so far, the loss still open, what
+/// liveness last saw, and the plant's epoch, so that a process restarted while no monitor
+/// watched is still a restart. Only fault events, rejections and restarts change it.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct FaultRecord {
     /// The plant.
@@ -228,14 +229,15 @@ pub struct FaultRecord {
     pub observer: RoleRecord,
     /// The monitor.
     pub monitor: RoleRecord,
-    /// Epoch, tick and t of the newest State seen.
-    pub newest_state: Option<(u64, u64, f64)>,
+    /// Epoch of the newest State seen.
+    pub newest_epoch: Option<u64>,
 }
 
 /// One role of a [`FaultRecord`].
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct RoleRecord {
-    /// Episodes and counts, restarts included.
+    /// Episodes and counts; `restarts` without `new_nodes` and `new_epochs` (a restart may
+    /// show as both, one in each monitor's lifetime: they are combined once, at the end).
     pub faults: RoleFaults,
     /// The last episode is still open: the plant epoch of its loss and, when known, the
     /// CLOCK_MONOTONIC publication time there (ns; the clock is the machine's, so a later
@@ -244,6 +246,10 @@ pub struct RoleRecord {
     /// The iceoryx2 node id of the last liveness reading that saw the role alive: another id
     /// at the next monitor's first reading is a process restarted while no monitor watched.
     pub node_id: Option<NodeId>,
+    /// New processes seen by liveness so far.
+    pub new_nodes: u64,
+    /// New plant epochs so far (plant only).
+    pub new_epochs: u64,
 }
 
 /// What the monitor prints on stderr when it happens.
@@ -465,10 +471,15 @@ impl FaultDetector {
     /// A restarted monitor: the run directory already held ticks up to `last_tick` (at
     /// `last_t_s`). Opens the monitor's episode; the first row recorded closes it.
     pub fn monitor_restarted(&mut self, last_tick: u64, last_t_s: f64) {
-        if self.tracks[Process::Monitor.index()].open {
-            // The monitor before was itself a restart that recorded nothing: one gap.
+        let t = &mut self.tracks[Process::Monitor.index()];
+        if t.open && t.faults.episodes.last().map(|e| e.lost_tick) == Some(last_tick + 1) {
+            // The monitor before was itself a restart that recorded nothing: the same gap, one
+            // more process.
+            t.faults.restarts += 1;
             return;
         }
+        // (Open at another tick: the one before recorded rows but was killed before its
+        // handover said so. Its episode keeps an unknown recovery; this gap is a new one.)
         let (tick, t_s) = (last_tick + 1, last_t_s + self.period_s);
         self.open(
             Process::Monitor,
@@ -645,34 +656,36 @@ impl FaultDetector {
     /// What this detector knows, for a monitor that continues the run ([`FaultRecord`]).
     #[must_use]
     pub fn record(&self) -> FaultRecord {
-        let faults = self.faults(RunCounters::default());
-        let role = |r: Process, faults: &RoleFaults| RoleRecord {
-            faults: faults.clone(),
-            open: self.tracks[r.index()]
-                .open
-                .then(|| self.tracks[r.index()].faults.episodes.last())
-                .flatten()
-                .map(|e| (e.lost_epoch, e.lost_ns)),
-            node_id: self.tracks[r.index()].node_id,
+        let role = |r: Process| {
+            let t = &self.tracks[r.index()];
+            RoleRecord {
+                faults: t.faults.clone(),
+                open: t
+                    .open
+                    .then(|| t.faults.episodes.last())
+                    .flatten()
+                    .map(|e| (e.lost_epoch, e.lost_ns)),
+                node_id: t.node_id,
+                new_nodes: t.new_nodes,
+                new_epochs: t.new_epochs,
+            }
         };
         FaultRecord {
-            plant: role(Process::Plant, &faults.plant),
-            controller: role(Process::Controller, &faults.controller),
-            observer: role(Process::Observer, &faults.observer),
-            monitor: role(Process::Monitor, &faults.monitor),
-            newest_state: self
-                .newest
-                .or(self.restored_newest)
-                .map(|s| (s.epoch, s.tick, s.t_s)),
+            plant: role(Process::Plant),
+            controller: role(Process::Controller),
+            observer: role(Process::Observer),
+            monitor: role(Process::Monitor),
+            newest_epoch: self.newest.or(self.restored_newest).map(|s| s.epoch),
         }
     }
 
     /// Continues from the record of the monitor before this one (call first, before
-    /// [`FaultDetector::monitor_restarted`] and any sample): its episodes and counts come
-    /// first, a loss it left open is closed by this monitor's data as if it had seen it, and a
-    /// first State of another epoch than its newest is a plant restart, and so is, for any
-    /// role, a node id other than the last one it saw alive.
-    pub fn restore(&mut self, record: &FaultRecord) {
+    /// [`FaultDetector::monitor_restarted`] and any sample), whose logs end at `last_row`
+    /// (tick, t): its episodes and counts come first; a loss it left open is closed by this
+    /// monitor's data (or liveness) as if it had seen it; a first State of another epoch than
+    /// its newest is a plant restart, lost after `last_row`; and for any role a node id other
+    /// than the last one it saw alive is a restart.
+    pub fn restore(&mut self, record: &FaultRecord, last_row: Option<(u64, f64)>) {
         for (role, r) in [
             (Process::Plant, &record.plant),
             (Process::Controller, &record.controller),
@@ -682,21 +695,31 @@ impl FaultDetector {
             let t = &mut self.tracks[role.index()];
             t.faults = r.faults.clone();
             t.node_id = r.node_id;
+            t.new_nodes = r.new_nodes;
+            t.new_epochs = r.new_epochs;
+            // Seen alive once: its node going now is a loss.
+            t.seen_alive = r.node_id.is_some();
             t.open = false;
             if let (Some((epoch, lost_ns)), Some(e)) = (r.open, t.faults.episodes.last_mut()) {
                 e.lost_epoch = epoch;
                 e.lost_ns = lost_ns;
                 t.open = e.recovered_tick.is_none();
+                // Found dead, and not seen alive since: the next reading that sees it alive
+                // ends the death (dead_seen_ns 0: any State after it counts).
+                t.node_dead = t.open && e.how == How::DeadNode;
             }
         }
-        self.restored_newest = record.newest_state.map(|(epoch, tick, t_s)| Seen {
-            epoch,
-            tick,
-            t_s,
-            // Unknown: no silence is measured from it, and a loss at it has no outage time.
-            publish_ns: 0,
-            end_of_run: false,
-        });
+        self.restored_newest = record
+            .newest_epoch
+            .zip(last_row)
+            .map(|(epoch, (tick, t_s))| Seen {
+                epoch,
+                tick,
+                t_s,
+                // Unknown: no silence is measured from it, and a loss at it has no outage time.
+                publish_ns: 0,
+                end_of_run: false,
+            });
     }
 
     /// The tick after the newest State, where a plant that stopped was lost.
@@ -1398,11 +1421,15 @@ mod tests {
         );
     }
 
-    /// The record a monitor leaves, through the JSON file, into the monitor after it.
-    fn continued(d: &FaultDetector) -> FaultDetector {
+    /// The record a monitor leaves, through the JSON file, into the monitor after it; the
+    /// logs end at tick `last`.
+    fn continued(d: &FaultDetector, last: u64) -> FaultDetector {
         let json = serde_json::to_string(&d.record()).unwrap();
         let mut next = detector();
-        next.restore(&serde_json::from_str(&json).unwrap());
+        next.restore(
+            &serde_json::from_str(&json).unwrap(),
+            Some((last, last as f64 * 1e-3)),
+        );
         next
     }
 
@@ -1423,7 +1450,7 @@ mod tests {
         // As summary.json shows them.
         let json = |f: &RoleFaults| serde_json::to_value(f).unwrap();
 
-        let mut next = continued(&d);
+        let mut next = continued(&d, 39);
         let same = next.faults(RunCounters::default());
         for r in Process::ALL {
             assert_eq!(json(same.role(r)), json(before.role(r)), "{r}");
@@ -1440,7 +1467,7 @@ mod tests {
         );
         assert_eq!(ticks(&f.monitor.episodes[0]), (40, Some(300)));
         // A third monitor continues both.
-        let mut third = continued(&next);
+        let mut third = continued(&next, 309);
         third.monitor_restarted(309, 0.309);
         third.on_row(good(EPOCH, 500));
         let f = third.faults(RunCounters::default());
@@ -1455,7 +1482,7 @@ mod tests {
         // The controller stops answering at tick 10; the monitor dies at 20.
         feed_controller_gap(&mut d, 0..20, &(10..20).collect::<Vec<_>>());
         assert_eq!(d.lost(), vec![(Process::Controller, 10)]);
-        let mut next = continued(&d);
+        let mut next = continued(&d, 19);
         assert_eq!(next.lost(), vec![(Process::Controller, 10)]);
         next.monitor_restarted(19, 0.019);
         feed_controller_gap(&mut next, 200..205, &[]);
@@ -1474,7 +1501,7 @@ mod tests {
         d.on_state(&state(EPOCH, 0));
         d.on_liveness(all_alive(), 0);
         // The controller came back as another node while no monitor ran; the rest did not.
-        let mut next = continued(&d);
+        let mut next = continued(&d, 0);
         next.on_liveness(
             Liveness {
                 node_ids: [Some(1), Some(9), Some(3), Some(4)],
@@ -1488,19 +1515,102 @@ mod tests {
     }
 
     #[test]
+    fn a_restart_seen_half_by_each_monitor_counts_once() {
+        // The first monitor sees the plant's new node, the next one its new epoch.
+        let mut d = detector();
+        d.on_state(&state(EPOCH, 0));
+        d.on_liveness(all_alive(), 0);
+        d.on_liveness(
+            Liveness {
+                node_ids: [Some(7), Some(2), Some(3), Some(4)],
+                ..all_alive()
+            },
+            0,
+        );
+        let mut next = continued(&d, 0);
+        next.on_state(&state(EPOCH + 5, 0));
+        assert_eq!(next.faults(RunCounters::default()).plant.restarts, 1);
+    }
+
+    #[test]
+    fn a_monitor_restarted_twice_without_recording_is_one_gap_and_two_restarts() {
+        let mut d = detector();
+        d.monitor_restarted(99, 0.099);
+        let mut next = continued(&d, 99);
+        next.monitor_restarted(99, 0.099);
+        next.on_row(good(EPOCH, 400));
+        let f = next.faults(RunCounters::default());
+        let gaps: Vec<_> = f.monitor.episodes.iter().map(ticks).collect();
+        assert_eq!(gaps, vec![(100, Some(400))]);
+        assert_eq!((f.monitor.restarts, f.monitor.recoveries), (2, 1));
+    }
+
+    #[test]
+    fn a_dead_node_left_open_closes_when_the_next_monitor_sees_it_alive() {
+        // Under law (17) only liveness tells the observer's state.
+        let pd = |k| RowObs {
+            law: Some(Law::QuaternionPd),
+            ..good(EPOCH, k)
+        };
+        let mut d = detector();
+        d.on_liveness(all_alive(), 0);
+        d.on_row(pd(0));
+        d.on_state(&state(EPOCH, 10));
+        d.on_liveness(
+            Liveness {
+                observer: false,
+                ..all_alive()
+            },
+            EPOCH + 10 * MS,
+        );
+        let mut next = continued(&d, 10);
+        assert_eq!(next.lost(), vec![(Process::Observer, 10)]);
+        next.on_row(pd(200));
+        next.on_state(&state(EPOCH, 200));
+        next.on_liveness(
+            Liveness {
+                node_ids: [Some(1), Some(2), Some(8), Some(4)],
+                ..all_alive()
+            },
+            EPOCH + 200 * MS,
+        );
+        let f = next.faults(RunCounters::default());
+        assert_eq!(ticks(&f.observer.episodes[0]), (10, Some(200)));
+        assert_eq!((f.observer.recoveries, f.observer.restarts), (1, 1));
+        assert!(next.lost().is_empty());
+    }
+
+    #[test]
+    fn a_role_the_monitor_before_saw_alive_is_lost_when_its_node_goes() {
+        let mut d = detector();
+        d.on_state(&state(EPOCH, 10));
+        d.on_liveness(all_alive(), 0);
+        let mut next = continued(&d, 10);
+        next.on_state(&state(EPOCH, 11));
+        next.on_liveness(
+            Liveness {
+                controller: false,
+                ..all_alive()
+            },
+            EPOCH + 11 * MS,
+        );
+        assert_eq!(next.lost(), vec![(Process::Controller, 11)]);
+    }
+
+    #[test]
     fn a_plant_restarted_while_no_monitor_watched_is_a_restart() {
         let mut d = detector();
         for k in 0..5 {
             d.on_state(&state(EPOCH, k));
         }
-        let mut next = continued(&d);
+        let mut next = continued(&d, 4);
         next.on_state(&state(EPOCH + 7, 0));
         let f = next.faults(RunCounters::default());
         assert_eq!(f.plant.restarts, 1);
         let e = f.plant.episodes[0];
         assert_eq!((ticks(&e), e.outage_s), ((5, Some(0)), None));
         // The same epoch going on is no restart.
-        let mut same = continued(&d);
+        let mut same = continued(&d, 4);
         same.on_state(&state(EPOCH, 300));
         assert!(same
             .faults(RunCounters::default())

@@ -2,9 +2,10 @@
 //! (`monitor-state.json`): what `ticks.csv` and `timing.csv` cannot tell, the fault episodes
 //! and counts ([`FaultRecord`]) and the monitor's own rejections.
 //!
-//! Rewritten atomically (temporary file and rename) after each flush of the logs, whenever it
-//! changed, so that like the rows it is at most one flush interval old when the monitor is
-//! killed, and never half written.
+//! Rewritten atomically (temporary file and rename), when it changed, at the monitor's start
+//! (so that even a monitor killed at once leaves its gap), at each loss and recovery it sees,
+//! and after each flush of the logs (its own rejections): no staler than the rows, which reach
+//! the file every few ticks, and never half written.
 
 use std::io;
 use std::path::Path;
@@ -111,13 +112,24 @@ mod tests {
             monitor_rejected: 7,
             ..Handover::default()
         };
-        h.faults.newest_state = Some((3, 4000, 4.0));
+        h.faults.newest_epoch = Some(3);
         h.faults.controller.open = Some((3, Some(12)));
         // iceoryx2's node ids use all 128 bits.
         h.faults.observer.node_id = Some(u128::MAX - 5);
         Handover::write_json(&d, &h.to_json()).unwrap();
         assert_eq!(Handover::read(&d).unwrap(), Some(h));
         std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn times_come_back_to_the_bit() {
+        // serde_json parses floats to the nearest double only with `float_roundtrip`; without
+        // it ~13 % of the k·h times of a handed-over episode came back one ulp off.
+        for k in 0..10_000u32 {
+            let t_s = f64::from(k) * 1e-3;
+            let back: f64 = serde_json::from_str(&serde_json::to_string(&t_s).unwrap()).unwrap();
+            assert_eq!(back.to_bits(), t_s.to_bits(), "{t_s}");
+        }
     }
 
     #[test]

@@ -1052,10 +1052,11 @@ impl Recorder {
         }
     }
 
-    /// Continues from the handover of the monitor before this one: its fault episodes and
-    /// counts, its open losses, its own rejections. Call before any sample.
-    pub fn take_over(&mut self, earlier: &Handover) {
-        self.faults.restore(&earlier.faults);
+    /// Continues from the handover of the monitor before this one, whose logs end at
+    /// `last_row` (tick, t): its fault episodes and counts, its open losses, its own
+    /// rejections. Call before any sample.
+    pub fn take_over(&mut self, earlier: &Handover, last_row: Option<(u64, f64)>) {
+        self.faults.restore(&earlier.faults, last_row);
         self.extra_rejected += earlier.monitor_rejected;
     }
 

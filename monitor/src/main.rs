@@ -69,9 +69,11 @@ fn run(args: &Args) -> Result<()> {
     if resumed {
         let lens = EarlierLogs::measure(out)
             .with_context(|| format!("cannot read the logs in {}", out.display()))?;
+        let ticks = out.join(TICKS_FILE);
+        let last = last_row(&ticks).with_context(|| format!("cannot read {}", ticks.display()))?;
         // Before anything else reaches the fault detector: the episodes come first.
         match Handover::read(out) {
-            Ok(Some(h)) => rec.take_over(&h),
+            Ok(Some(h)) => rec.take_over(&h, last),
             Ok(None) => eprintln!(
                 "monitor: warning: no {STATE_FILE} in {}: the earlier monitor's fault episodes \
                  and own rejections are not in this summary",
@@ -84,10 +86,7 @@ fn run(args: &Args) -> Result<()> {
             ),
         }
         // It was gone from the file's last tick on.
-        let ticks = out.join(TICKS_FILE);
-        if let Some((tick, t_s)) =
-            last_row(&ticks).with_context(|| format!("cannot read {}", ticks.display()))?
-        {
+        if let Some((tick, t_s)) = last {
             rec.resume_after(tick);
             rec.faults_mut().monitor_restarted(tick, t_s);
         }
@@ -118,7 +117,10 @@ fn run(args: &Args) -> Result<()> {
     let mut rows_at_status = rec.rows();
     let mut grace = 0;
     let mut batch = Drain::default();
+    // Written now, so that a monitor killed before its first flush still leaves its gap (and
+    // whatever it took over) to the next one.
     let mut handover = HandoverFile::default();
+    handover.write_if_changed(out, &rec);
     let outcome = loop {
         if node.termination_requested() {
             eprintln!("monitor: stopping on request");
@@ -158,7 +160,8 @@ fn run(args: &Args) -> Result<()> {
                 rows.extend(rec.finish());
             }
         }
-        for event in rec.take_fault_events() {
+        let events = rec.take_fault_events();
+        for event in &events {
             eprintln!("monitor: {event}");
         }
         if let Err(e) = logs.write(&rows) {
@@ -172,14 +175,17 @@ fn run(args: &Args) -> Result<()> {
         if rec.end_of_run_written() {
             break Ok(());
         }
-        if last_flush.elapsed() >= flush_every {
+        let flush = last_flush.elapsed() >= flush_every;
+        if flush {
             last_flush = Instant::now();
             if let Err(e) = logs.flush() {
                 break Err(anyhow::Error::new(e).context("writing ticks.csv/timing.csv"));
             }
-            if let Err(e) = handover.write_if_changed(out, &rec) {
-                break Err(e);
-            }
+        }
+        // The rows reach the file every few ticks (whenever the write buffer fills); the fault
+        // record must not lag them by a flush interval, so it is written at each event too.
+        if flush || !events.is_empty() {
+            handover.write_if_changed(out, &rec);
         }
         if last_status.elapsed() >= status_every {
             let dt = last_status.elapsed().as_secs_f64();
@@ -200,7 +206,7 @@ fn run(args: &Args) -> Result<()> {
         eprintln!("monitor: {event}");
     }
     drop(logs);
-    handover.write_if_changed(out, &rec)?;
+    handover.write_if_changed(out, &rec);
     let summary = rec.summary();
     output::write_summary(out, &summary).context("writing summary.json")?;
     rec.histograms()
@@ -244,22 +250,38 @@ fn merge_earlier(
     Ok(())
 }
 
-/// `monitor-state.json`, rewritten only when what it says changed (fault events and the
-/// monitor's own rejections are rare; the flushes are four a second).
+/// `monitor-state.json`, rewritten only when what it says changed (fault events, restarts and
+/// the monitor's own rejections: rare). A failure to write it is reported, once per kind, and
+/// recording goes on: the record is history, the rows are the run.
 #[derive(Default)]
 struct HandoverFile {
     written: Option<String>,
+    last_error: Option<String>,
 }
 
 impl HandoverFile {
-    fn write_if_changed(&mut self, out: &Path, rec: &Recorder) -> Result<()> {
+    fn write_if_changed(&mut self, out: &Path, rec: &Recorder) {
         let json = rec.handover().to_json();
-        if self.written.as_deref() != Some(json.as_str()) {
-            Handover::write_json(out, &json)
-                .with_context(|| format!("writing {STATE_FILE} in {}", out.display()))?;
-            self.written = Some(json);
+        if self.written.as_deref() == Some(json.as_str()) {
+            return;
         }
-        Ok(())
+        match Handover::write_json(out, &json) {
+            Ok(()) => {
+                self.written = Some(json);
+                self.last_error = None;
+            }
+            Err(e) => {
+                let e = e.to_string();
+                if self.last_error.as_deref() != Some(e.as_str()) {
+                    eprintln!(
+                        "monitor: warning: cannot write {STATE_FILE} in {} ({e}); a monitor \
+                         continuing this run will miss the fault record since the last write",
+                        out.display()
+                    );
+                }
+                self.last_error = Some(e);
+            }
+        }
     }
 }
 
