@@ -176,6 +176,15 @@ const CATCH_UP_MS: f64 = adrc_monitor::faults::CATCH_UP_TICKS as f64;
 /// fewer are this VM's jitter (a single late torque), not a process that failed to resync.
 const LOSS_RUN_TICKS: u64 = adrc_monitor::faults::LOSS_RUN_TICKS;
 
+/// The bad ticks (ascending) at the start of a new plant run are jitter, not a process that
+/// failed to resync: no run the monitor would call a loss, at most LOSS_RUN_TICKS of them in
+/// all (a single late sample now and then), and not tick 0 itself.
+fn resynced(bad: &[u64]) -> bool {
+    longest_run(bad) < LOSS_RUN_TICKS
+        && bad.len() as u64 <= LOSS_RUN_TICKS
+        && bad.first() != Some(&0)
+}
+
 /// The longest run of consecutive ticks in `ticks` (ascending).
 fn longest_run(ticks: &[u64]) -> u64 {
     let (mut best, mut run) = (0, 0);
@@ -197,8 +206,9 @@ fn longest_run(ticks: &[u64]) -> u64 {
 fn clusters_split_at(rows: &[TickRow], split: Option<u64>) -> Vec<Cluster> {
     let mut out: Vec<Cluster> = Vec::new();
     for r in rows.iter().filter(|r| r.tick >= STARTUP_TICKS && is_bad(r)) {
-        // Good rows between the cluster's last bad one and the split, and this one past it.
-        let crosses = |c: &Cluster| split.is_some_and(|s| c.last + 1 < s && s <= r.tick);
+        // The cluster ended before the split, this row is past it, and good rows lie between.
+        let crosses =
+            |c: &Cluster| split.is_some_and(|s| c.last < s && s <= r.tick && c.last + 1 < r.tick);
         match out.last_mut() {
             Some(c) if r.tick <= c.last + EPISODE_JOIN_TICKS && !crosses(c) => {
                 c.last = r.tick;
@@ -682,7 +692,9 @@ fn fault_test(action: Action, roles: &[&str]) {
         .filter(|r| r.segment + 1 == segments)
         .copied()
         .collect();
-    let found = clusters_split_at(&judged, Some(fault_tick.saturating_sub(ONSET_EARLY_TICKS)));
+    // (A killed plant's fault tick is one of its first run; the new run is judged.)
+    let split = (!plant_killed).then(|| fault_tick.saturating_sub(ONSET_EARLY_TICKS));
+    let found = clusters_split_at(&judged, split);
     let late = lateness(&out);
     let estimate_age = timing_column(&out, "estimate_age_ns");
     let mut resumed_at: Option<u64> = None;
@@ -842,20 +854,24 @@ fn fault_test(action: Action, roles: &[&str]) {
     };
     let monitor_window =
         fault_tick.saturating_sub(ONSET_EARLY_TICKS)..=monitor_back + ONSET_LATE_TICKS;
-    if monitor_fault {
-        let window = &monitor_window;
-        // Bad rows while the plant itself woke more than CATCH_UP_TICKS periods late are the
-        // machine's: the plant was not run, on core 0, and a monitor process (pinned to core 1,
-        // and frozen or dead here) cannot take that from it. On a loaded machine those come
-        // every few hundred ticks, window or not.
-        let plant_descheduled = |c: &Cluster| {
+    // Bad rows while the plant itself woke more than CATCH_UP_TICKS periods late are the
+    // machine's: the plant was not run, on core 0, and a monitor process (pinned to core 1,
+    // and frozen or dead here) cannot take that from it. On a loaded machine those come
+    // every few hundred ticks, window or not.
+    let machine_stalls: Vec<Cluster> = found
+        .iter()
+        .filter(|c| {
             worst_lateness(&late, c.first.saturating_sub(60), c.last)
                 .is_some_and(|(_, ms)| ms > CATCH_UP_MS)
-        };
+        })
+        .copied()
+        .collect();
+    if monitor_fault {
+        let window = &monitor_window;
         let noticed: Vec<Cluster> = found
             .iter()
             .filter(|c| c.bad_rows >= 3 && (window.contains(&c.first) || window.contains(&c.last)))
-            .filter(|c| !plant_descheduled(c))
+            .filter(|c| !machine_stalls.contains(c))
             .copied()
             .collect();
         assert!(
@@ -904,14 +920,14 @@ fn fault_test(action: Action, roles: &[&str]) {
             .map(|r| r.tick)
             .collect();
         assert!(
-            longest_run(&without) < LOSS_RUN_TICKS && without.first().is_none_or(|&k| k > 0),
+            resynced(&without),
             "the restarted plant's first {STARTUP_TICKS} ticks have rows without torque \
              {without:?} (the controller did not resync)"
         );
         // The ESO's first estimates may be a few ticks behind the plant's first States.
         let late: Vec<u64> = degraded.iter().copied().filter(|&k| k >= 5).collect();
         assert!(
-            longest_run(&late) < LOSS_RUN_TICKS,
+            resynced(&late),
             "the restarted plant's run has degraded ticks {degraded:?} (the observer did not \
              resync)"
         );
@@ -954,6 +970,7 @@ fn fault_test(action: Action, roles: &[&str]) {
                 fresh,
                 monitor_gap,
                 monitor_window,
+                machine_stalls: &machine_stalls,
             },
         ),
         None => eprintln!(
@@ -987,6 +1004,8 @@ struct Evidence<'a> {
     monitor_gap: Option<(u64, u64)>,
     /// Ticks in which a monitor fault must not disturb the loop.
     monitor_window: std::ops::RangeInclusive<u64>,
+    /// Clusters of `found` during which the plant itself was not run (the machine's).
+    machine_stalls: &'a [Cluster],
 }
 
 /// The `faults` section agrees with the data.
@@ -998,6 +1017,7 @@ fn check_episodes(faults: &Value, name: &str, action: Action, roles: &[&str], da
         fresh,
         monitor_gap,
         monitor_window,
+        machine_stalls,
     } = data;
     let (cluster, fresh, monitor_gap) = (*cluster, *fresh, *monitor_gap);
     if action == Action::Freeze && roles == ["monitor"] {
@@ -1011,17 +1031,25 @@ fn check_episodes(faults: &Value, name: &str, action: Action, roles: &[&str], da
             monitor.is_empty(),
             "a frozen monitor recorded episodes of itself {monitor:?}"
         );
+        let last_tick = rows.last().map_or(0, |r| r.tick);
         for r in ["plant", "controller", "observer"] {
             for e in episodes(faults, r) {
+                let Some(c) = found.iter().find(|c| explains(c, &e)) else {
+                    panic!(
+                        "a frozen monitor recorded a {r} episode {e:?} that ticks.csv does not \
+                         show (bad-row clusters: {found:?})"
+                    );
+                };
                 assert!(
-                    found.iter().any(|c| explains(c, &e)),
-                    "a frozen monitor recorded a {r} episode {e:?} that ticks.csv does not \
-                     show (bad-row clusters: {found:?})"
+                    e.recovered.is_some() || c.last + EPISODE_JOIN_TICKS >= last_tick,
+                    "a frozen monitor left the {r} episode {e:?} open, but its bad rows end at \
+                     {} of {last_tick}",
+                    c.last
                 );
                 assert!(
-                    !monitor_window.contains(&e.lost),
+                    !monitor_window.contains(&e.lost) || machine_stalls.contains(c),
                     "a frozen monitor recorded a {r} episode {e:?} around its freeze \
-                     {monitor_window:?}"
+                     {monitor_window:?}, and the plant kept its schedule then"
                 );
             }
         }
@@ -1256,7 +1284,7 @@ fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
         .map(|r| r.tick)
         .collect();
     assert!(
-        longest_run(&without) < LOSS_RUN_TICKS && without.first().is_none_or(|&k| k > 0),
+        resynced(&without),
         "no torque for the new epoch's ticks {without:?}: the controller did not resync"
     );
     let summary = read_json(&out.join("summary.json"));
@@ -1265,12 +1293,13 @@ fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
 }
 
 /// A restarted monitor continues its predecessor's fault record (`monitor-state.json`): the
-/// controller frozen for 1 s from tick 1500 and the monitor killed at tick 1850, in the
-/// middle of it (at least one flush, 0.25 s, after the loss was seen). The summary the second
-/// monitor writes has the controller's episode lost where the first monitor saw it and
-/// recovered where the data shows it (the SIGCONT, tick ≈2500, long after the second monitor
-/// was up at ≈1990), with the outage measured from the first monitor's loss; and the
-/// monitor's own gap.
+/// controller frozen for 1 s from tick 1500 and the monitor killed at tick 2000, in the
+/// middle of it. The summary the second monitor writes has the controller's episode, once,
+/// lost where the first monitor saw it and recovered where the data shows it (the SIGCONT,
+/// tick ≈2500, long after the second monitor was up at ≈2140), with the outage measured from
+/// the first monitor's loss; the monitor's own gap; and no restart of anything but the
+/// monitor (a restored State must not look like a new plant, a restored node id not like a
+/// new process).
 #[test]
 fn a_restarted_monitor_continues_the_fault_record() {
     let (_serial, mut run, config_path) = quiet_run("handover", &fault_config());
@@ -1279,7 +1308,7 @@ fn a_restarted_monitor_continues_the_fault_record() {
         &config_path,
         &[
             "freeze:controller@k1500+1.0".into(),
-            "kill:monitor@k1850".into(),
+            "kill:monitor@k2000".into(),
         ],
     );
     let summary = read_json(&out.join("summary.json"));
@@ -1350,11 +1379,22 @@ fn a_restarted_monitor_continues_the_fault_record() {
         "outage {outage} s, but State({lost}) and State({recovered:?}) were published \
          {expected} s apart"
     );
+    let at_freeze = controller
+        .iter()
+        .filter(|e| e["lost_tick"].as_u64() == Some(lost))
+        .count();
     assert_eq!(
-        role_count(faults, "controller", "restarts"),
-        0,
-        "{faults:#}"
+        at_freeze, 1,
+        "the frozen controller's episode, once: {faults:#}"
     );
+    for role in ["plant", "controller", "observer"] {
+        assert_eq!(
+            role_count(faults, role, "restarts"),
+            0,
+            "{role}: {faults:#}"
+        );
+    }
+    assert_eq!(u64_of(&summary, "plant_restarts"), 0, "{summary:#}");
     assert_eq!(role_count(faults, "monitor", "restarts"), 1, "{faults:#}");
     let state = read_json(&out.join("monitor-state.json"));
     assert_eq!(state["version"], 1, "{state:#}");
@@ -1419,6 +1459,11 @@ fn bad_rows_before_the_fault_do_not_join_its_episode() {
     assert_eq!(
         span(&clusters_split_at(&rows, Some(620))),
         vec![(500, 650, 42)]
+    );
+    // A cluster that ends right before the split is still apart from bad rows after good ones.
+    assert_eq!(
+        span(&clusters_split_at(&rows, Some(501))),
+        vec![(500, 500, 1), (610, 650, 41)]
     );
 }
 
