@@ -1440,6 +1440,29 @@ mod tests {
     }
 
     #[test]
+    fn a_monitor_taking_over_keeps_the_earlier_rejections_and_adds_its_own() {
+        let c = Config::default();
+        let mut first = Recorder::new(&c);
+        first.on_state(state(EPOCH, 0));
+        let mut nan = state(EPOCH, 1);
+        nan.q[0] = f64::NAN;
+        first.on_state(nan);
+        first.on_state(state(EPOCH, 0));
+        assert_eq!(first.rejected().monitor, 2);
+        let handed = first.handover();
+        assert_eq!(handed.monitor_rejected, 2);
+
+        let mut second = Recorder::new(&c);
+        second.take_over(&handed, Some((0, 0.0)));
+        assert_eq!(second.rejected().monitor, 2);
+        second.on_state(state(EPOCH, 300));
+        second.on_state(state(EPOCH, 299));
+        assert_eq!(second.rejected().monitor, 3);
+        // Handed on again, the total, not the total plus the earlier part once more.
+        assert_eq!(second.handover().monitor_rejected, 3);
+    }
+
+    #[test]
     fn bad_samples_are_rejected_counted_and_never_recorded() {
         let c = Config::default();
         let mut r = Recorder::new(&c);
