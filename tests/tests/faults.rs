@@ -168,6 +168,9 @@ fn clusters(rows: &[TickRow]) -> Vec<Cluster> {
     clusters_split_at(rows, None)
 }
 
+/// The monitor's plant-silence threshold, ms.
+const PLANT_SILENCE_MS: f64 = adrc_monitor::faults::PLANT_SILENCE_NS as f64 * 1e-6;
+
 /// A plant wake-up this late (ms) is the plant catching up, as the monitor judges it
 /// (`adrc_monitor::faults::CATCH_UP_TICKS` periods of the 1 kHz loop).
 const CATCH_UP_MS: f64 = adrc_monitor::faults::CATCH_UP_TICKS as f64;
@@ -971,6 +974,7 @@ fn fault_test(action: Action, roles: &[&str]) {
                 monitor_gap,
                 monitor_window,
                 machine_stalls: &machine_stalls,
+                late: &late,
             },
         ),
         None => eprintln!(
@@ -1006,6 +1010,8 @@ struct Evidence<'a> {
     monitor_window: std::ops::RangeInclusive<u64>,
     /// Clusters of `found` during which the plant itself was not run (the machine's).
     machine_stalls: &'a [Cluster],
+    /// (tick, ns) of the plant's wake-up lateness.
+    late: &'a [(u64, u64)],
 }
 
 /// The `faults` section agrees with the data.
@@ -1018,6 +1024,7 @@ fn check_episodes(faults: &Value, name: &str, action: Action, roles: &[&str], da
         monitor_gap,
         monitor_window,
         machine_stalls,
+        late,
     } = data;
     let (cluster, fresh, monitor_gap) = (*cluster, *fresh, *monitor_gap);
     if action == Action::Freeze && roles == ["monitor"] {
@@ -1034,6 +1041,15 @@ fn check_episodes(faults: &Value, name: &str, action: Action, roles: &[&str], da
         let last_tick = rows.last().map_or(0, |r| r.tick);
         for r in ["plant", "controller", "observer"] {
             for e in episodes(faults, r) {
+                // A plant silent for PLANT_SILENCE_NS leaves no bad row, only its own late
+                // wake-up (seen in CI: 465→465, one schedule slip): the machine did not run it.
+                let plant_unscheduled = r == "plant"
+                    && e.recovered.is_some()
+                    && worst_lateness(late, e.lost.saturating_sub(2), e.lost + 2)
+                        .is_some_and(|(_, ms)| ms >= 0.5 * PLANT_SILENCE_MS);
+                if plant_unscheduled {
+                    continue;
+                }
                 let Some(c) = found.iter().find(|c| explains(c, &e)) else {
                     panic!(
                         "a frozen monitor recorded a {r} episode {e:?} that ticks.csv does not \
