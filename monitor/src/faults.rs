@@ -960,6 +960,13 @@ mod tests {
         }
     }
 
+    /// Every role alive, `role` as a new node `id`.
+    fn restarted(role: Process, id: NodeId) -> Liveness {
+        let mut l = all_alive();
+        l.node_ids[role.index()] = Some(id);
+        l
+    }
+
     fn episodes(d: &FaultDetector, role: Process) -> Vec<Episode> {
         d.faults(RunCounters::default()).role(role).episodes.clone()
     }
@@ -1438,13 +1445,7 @@ mod tests {
         let mut d = detector();
         feed_controller_gap(&mut d, 0..40, &(10..20).collect::<Vec<_>>());
         d.on_liveness(all_alive(), 0);
-        d.on_liveness(
-            Liveness {
-                node_ids: [Some(1), Some(9), Some(3), Some(4)],
-                ..all_alive()
-            },
-            0,
-        );
+        d.on_liveness(restarted(Process::Controller, 9), 0);
         let before = d.faults(RunCounters::default());
         assert_eq!(before.controller.restarts, 1);
         // As summary.json shows them.
@@ -1502,13 +1503,7 @@ mod tests {
         d.on_liveness(all_alive(), 0);
         // The controller came back as another node while no monitor ran; the rest did not.
         let mut next = continued(&d, 0);
-        next.on_liveness(
-            Liveness {
-                node_ids: [Some(1), Some(9), Some(3), Some(4)],
-                ..all_alive()
-            },
-            0,
-        );
+        next.on_liveness(restarted(Process::Controller, 9), 0);
         let f = next.faults(RunCounters::default());
         let restarts: Vec<u64> = Process::ALL.iter().map(|&r| f.role(r).restarts).collect();
         assert_eq!(restarts, vec![0, 1, 0, 0]);
@@ -1520,13 +1515,7 @@ mod tests {
         let mut d = detector();
         d.on_state(&state(EPOCH, 0));
         d.on_liveness(all_alive(), 0);
-        d.on_liveness(
-            Liveness {
-                node_ids: [Some(7), Some(2), Some(3), Some(4)],
-                ..all_alive()
-            },
-            0,
-        );
+        d.on_liveness(restarted(Process::Plant, 7), 0);
         let mut next = continued(&d, 0);
         next.on_state(&state(EPOCH + 5, 0));
         assert_eq!(next.faults(RunCounters::default()).plant.restarts, 1);
@@ -1567,13 +1556,7 @@ mod tests {
         assert_eq!(next.lost(), vec![(Process::Observer, 10)]);
         next.on_row(pd(200));
         next.on_state(&state(EPOCH, 200));
-        next.on_liveness(
-            Liveness {
-                node_ids: [Some(1), Some(2), Some(8), Some(4)],
-                ..all_alive()
-            },
-            EPOCH + 200 * MS,
-        );
+        next.on_liveness(restarted(Process::Observer, 8), EPOCH + 200 * MS);
         let f = next.faults(RunCounters::default());
         assert_eq!(ticks(&f.observer.episodes[0]), (10, Some(200)));
         assert_eq!((f.observer.recoveries, f.observer.restarts), (1, 1));
