@@ -520,6 +520,23 @@ pub struct Histograms {
 }
 
 impl Histograms {
+    /// Records the timings of one row of `timing.csv`: the same calls live and when an
+    /// earlier monitor's rows are read back, so both give the same histograms. (The loop
+    /// latency is not among them: live, it is recorded from the State that carries it.)
+    pub fn record_row(&mut self, t: &TimingRow) {
+        self.tick_lateness.record(t.tick_lateness_ns);
+        for (hist, v) in [
+            (&mut self.state_hop, t.state_hop_ns),
+            (&mut self.torque_hop, t.torque_hop_ns),
+            (&mut self.controller_compute, t.compute_ns),
+            (&mut self.estimate_age, t.estimate_age_ns),
+        ] {
+            if let Some(v) = v {
+                hist.record(v);
+            }
+        }
+    }
+
     /// Adds every value of `other`'s histograms to this one's.
     pub fn merge(&mut self, other: &Histograms) {
         for (mine, theirs) in [
@@ -863,18 +880,11 @@ impl Recorder {
             self.summary.add_without_torque(record);
         }
         if let Some(t) = timing.filter(|t| t.tick == record.tick) {
-            let h = &mut self.hist;
-            h.tick_lateness.record(t.tick_lateness_ns);
-            for (hist, v) in [
-                (&mut h.loop_latency, t.loop_latency_ns),
-                (&mut h.state_hop, t.state_hop_ns),
-                (&mut h.torque_hop, t.torque_hop_ns),
-                (&mut h.controller_compute, t.compute_ns),
-                (&mut h.estimate_age, t.estimate_age_ns),
-            ] {
-                if let Some(v) = v.filter(|&v| v > 0) {
-                    hist.record(v);
-                }
+            self.hist.record_row(t);
+            // Live, the loop latency comes with the next State (see `on_state`); the file has
+            // it on the row, empty when the plant missed the torque.
+            if let Some(v) = t.loop_latency_ns {
+                self.hist.loop_latency.record(v);
             }
         }
         self.last_t_s = record.t_s;
@@ -1121,17 +1131,6 @@ impl Recorder {
                     .then(|| self.estimates.get(&(epoch, t.estimate_tick)))
                     .flatten()
                     .and_then(|&p| t.state_receive_ns.checked_sub(p));
-                let h = &mut self.hist;
-                h.controller_compute.record(t.compute_ns);
-                for (hist, v) in [
-                    (&mut h.state_hop, timing.state_hop_ns),
-                    (&mut h.torque_hop, timing.torque_hop_ns),
-                    (&mut h.estimate_age, timing.estimate_age_ns),
-                ] {
-                    if let Some(v) = v {
-                        hist.record(v);
-                    }
-                }
                 r
             }
             None => {
@@ -1141,7 +1140,7 @@ impl Recorder {
             }
         };
         self.summary.check_applied_torque(&s.applied_torque_nm);
-        self.hist.tick_lateness.record(s.tick_lateness_ns);
+        self.hist.record_row(&timing);
         // Torques older than this row can no longer join one.
         while let Some(entry) = self.torques.first_entry() {
             if *entry.key() < (epoch, k) {
@@ -1236,6 +1235,14 @@ mod tests {
     }
 
     /// Within the histograms' 3 significant digits.
+    /// An empty directory of this test process.
+    fn scratch_dir(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("adrc-live-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
     fn close(a: u64, b: u64) -> bool {
         (a as f64 - b as f64).abs() <= 1e-3 * b as f64
     }
@@ -1736,8 +1743,7 @@ mod tests {
 
     #[test]
     fn logs_resume_after_the_last_complete_line() {
-        let dir = std::env::temp_dir().join(format!("adrc-live-logs-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch_dir("logs");
         let c = Config::default();
         let mut r = Recorder::new(&c);
         for k in 0..3 {
@@ -1786,9 +1792,7 @@ mod tests {
 
     #[test]
     fn a_restarted_monitor_summarises_the_whole_run() {
-        let dir = std::env::temp_dir().join(format!("adrc-live-replay-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch_dir("replay");
         let c = Config::default();
         let live = |r: &mut Recorder, ticks: std::ops::RangeInclusive<u64>| {
             let mut rows = Vec::new();
@@ -1862,6 +1866,46 @@ mod tests {
         assert_eq!(a.qv_norm_final.to_bits(), b.qv_norm_final.to_bits());
         // Timing of the 7 rows timing.csv kept, plus the 6 live ones.
         assert_eq!(second.histograms().tick_lateness.count(), 7 + 6);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn rows_read_back_give_the_histograms_the_live_recorder_had() {
+        let dir = scratch_dir("hist");
+        let c = Config::default();
+        let mut live = Recorder::new(&c).with_join_window(1);
+        let mut rows = Vec::new();
+        for k in 0..=30 {
+            live.on_state(state(EPOCH, k));
+            // A tick without torque, and estimates for some ticks only.
+            if k != 7 {
+                live.on_torque(torque(EPOCH, k));
+            }
+            if k % 3 == 0 {
+                live.on_estimate(estimate(EPOCH, k + 1));
+            }
+            rows.extend(live.poll());
+        }
+        rows.extend(live.finish());
+        let (mut logs, _) = RunLogs::open(&dir).unwrap();
+        logs.write(&rows).unwrap();
+        logs.flush().unwrap();
+        drop(logs);
+        let mut read_back = Recorder::new(&c);
+        let lens = EarlierLogs::measure(&dir).unwrap();
+        assert_eq!(replay_run_logs(&dir, lens, &mut read_back).unwrap(), 31);
+        let (a, b) = (live.histograms(), read_back.histograms());
+        for ((name, x), (_, y)) in a.files().iter().zip(b.files().iter()) {
+            if *name == "observer_compute.hgrm" {
+                continue; // not in the files
+            }
+            assert!(x.count() > 0, "{name}: nothing recorded");
+            assert_eq!(
+                (x.count(), x.percentiles()),
+                (y.count(), y.percentiles()),
+                "{name}"
+            );
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
