@@ -385,6 +385,42 @@ struct BadConfig {
     needles: Vec<String>,
 }
 
+impl BadConfig {
+    /// `who` refused the file: exit 2, and its stderr names what is wrong (every needle).
+    fn assert_refused(&self, who: &str, status: std::process::ExitStatus, stderr: &str) {
+        assert_eq!(
+            status.code(),
+            Some(2),
+            "{who} with {} config: expected exit 2, got {}; stderr:\n{stderr}",
+            self.case,
+            describe(status)
+        );
+        for n in &self.needles {
+            assert!(
+                stderr.contains(n.as_str()),
+                "{who} with {} config: the error does not contain {n:?}:\n{stderr}",
+                self.case
+            );
+        }
+    }
+
+    /// `who`, refusing the file, left no iceoryx2 file of `prefix` and did not create `out`.
+    fn assert_left_nothing(&self, who: &str, prefix: &str, out: &Path) {
+        let left = leftover_files(prefix);
+        assert!(
+            left.is_empty(),
+            "{who} refused a {} config but left iceoryx2 files: {left:#?}",
+            self.case
+        );
+        assert!(
+            !out.exists(),
+            "{who} refused a {} config but created {}",
+            self.case,
+            out.display()
+        );
+    }
+}
+
 /// Each of plant, controller, observer, monitor refuses `bad`: exit 2, exactly one
 /// `<binary>: error:` naming the problem, no iceoryx2 file of the prefix, no new file in the
 /// run directory, no monitor output directory.
@@ -397,13 +433,7 @@ fn refused_leaving_nothing_behind(run: &mut Run, bad: &BadConfig) {
         let name = format!("{}-{binary}", bad.case);
         let status = run.run_tool(&name, &bin(binary), args, QUICK_TIMEOUT);
         let stderr = run.stderr(&name);
-        assert_eq!(
-            status.code(),
-            Some(2),
-            "{binary} with {} config: expected exit 2, got {}; stderr:\n{stderr}",
-            bad.case,
-            describe(status)
-        );
+        bad.assert_refused(binary, status, &stderr);
         let head = format!("{binary}: error: ");
         assert!(
             stderr.starts_with(&head) && stderr.matches(&head).count() == 1,
@@ -415,28 +445,10 @@ fn refused_leaving_nothing_behind(run: &mut Run, bad: &BadConfig) {
             "{binary} with {} config: warnings besides the error:\n{stderr}",
             bad.case
         );
-        for n in &bad.needles {
-            assert!(
-                stderr.contains(n.as_str()),
-                "{binary} with {} config: the error does not contain {n:?}:\n{stderr}",
-                bad.case
-            );
-        }
         if binary == "plant" {
             eprintln!("{} config -> {}", bad.case, stderr.trim_end());
         }
-        let left = leftover_files(&prefix);
-        assert!(
-            left.is_empty(),
-            "{binary} refused a {} config but left iceoryx2 files: {left:#?}",
-            bad.case
-        );
-        assert!(
-            !out.exists(),
-            "{binary} refused a {} config but created {}",
-            bad.case,
-            out.display()
-        );
+        bad.assert_left_nothing(binary, &prefix, &out);
         let after = files_below(&run.dir);
         assert_eq!(
             after, before,
@@ -562,13 +574,7 @@ fn launcher_refuses_leaving_nothing_behind(run: &mut Run, bad: &BadConfig) {
     let script = support::workspace_dir().join("scripts/launch.sh");
     let status = run.run_tool(&name, &script, args, QUICK_TIMEOUT);
     let stderr = run.stderr(&name);
-    assert_eq!(
-        status.code(),
-        Some(2),
-        "launch.sh with {} config: expected exit 2, got {}; stderr:\n{stderr}",
-        bad.case,
-        describe(status)
-    );
+    bad.assert_refused("launch.sh", status, &stderr);
     let errors: Vec<&str> = stderr.lines().filter(|l| l.contains("error")).collect();
     assert_eq!(
         errors.len(),
@@ -582,25 +588,7 @@ fn launcher_refuses_leaving_nothing_behind(run: &mut Run, bad: &BadConfig) {
         "launch.sh with {} config:\n{stderr}",
         bad.case
     );
-    for n in &bad.needles {
-        assert!(
-            stderr.contains(n.as_str()),
-            "launch.sh with {} config: the error does not contain {n:?}:\n{stderr}",
-            bad.case
-        );
-    }
-    let left = leftover_files(&prefix);
-    assert!(
-        left.is_empty(),
-        "launch.sh refused a {} config but left iceoryx2 files: {left:#?}",
-        bad.case
-    );
-    assert!(
-        !out.exists(),
-        "launch.sh refused a {} config but created {}",
-        bad.case,
-        out.display()
-    );
+    bad.assert_left_nothing("launch.sh", &prefix, &out);
 }
 
 /// A second plant, controller, observer or monitor on a prefix where one runs is refused
