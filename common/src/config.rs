@@ -636,7 +636,10 @@ impl Config {
         if rt.monitor_poll_ms == 0 {
             return Err(invalid("runtime.monitor_poll_ms", "must be > 0 (got 0)"));
         }
-        let margin_s = rt.spin_margin_us as f64 * 1e-6;
+        // Divided, not multiplied by 1e-6: n / 1e6 is the correctly rounded n µs, as is the
+        // literal period, so a margin equal to the period compares equal (100 * 1e-6 rounds
+        // below 1e-4, which let a 100 µs margin through with a 100 µs period).
+        let margin_s = rt.spin_margin_us as f64 / 1e6;
         if margin_s >= s.period_s {
             return Err(invalid(
                 "runtime.spin_margin_us",
@@ -885,5 +888,580 @@ mod tests {
     #[test]
     fn horizon_ticks_rounds() {
         assert_eq!(ScenarioConfig::default().horizon_ticks(), 10_000);
+    }
+
+    // -----------------------------------------------------------------------------------------
+    // Every refusal of `validate()`, with the field it names.
+    //
+    // Each case is a TOML file that differs from the paper scenario in one place, the field the
+    // refusal must name (the TOML key path a user would edit, with the index for arrays), and
+    // words of the constraint including the value found. `every_refusal_site_has_a_case` reads
+    // `validate()`'s own source and fails when a refusal is added without a case here.
+
+    /// (TOML, field named, words of the constraint).
+    const REFUSALS: &[(&str, &str, &str)] = &[
+        // [vehicle]
+        (
+            "[vehicle]\ninertia_kg_m2 = [1e-5, 0.0, 2e-5]",
+            "vehicle.inertia_kg_m2[1]",
+            "must be > 0 (got 0)",
+        ),
+        (
+            "[vehicle]\ninertia_kg_m2 = [nan, 1e-5, 2e-5]",
+            "vehicle.inertia_kg_m2[0]",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[vehicle]\ntorque_limit_nm = [9.6e-3, 9.6e-3, -1.0]",
+            "vehicle.torque_limit_nm[2]",
+            "must be > 0 (got -1)",
+        ),
+        (
+            "[vehicle]\ntorque_limit_nm = [inf, 9.6e-3, 4.9e-3]",
+            "vehicle.torque_limit_nm[0]",
+            "must be finite (got inf)",
+        ),
+        // [scenario]
+        (
+            "[scenario]\nq0 = [0.0, 0.0, 0.0, 0.0]",
+            "scenario.q0",
+            "cannot be normalised to a unit quaternion (norm 0e0)",
+        ),
+        (
+            "[scenario]\nq0 = [1e-7, 0.0, 0.0, 0.0]",
+            "scenario.q0",
+            "cannot be normalised to a unit quaternion (norm 1e-7)",
+        ),
+        (
+            "[scenario]\nq0 = [nan, 0.0, 0.0, 1.0]",
+            "scenario.q0[0]",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[scenario]\nqd0 = [0.0, 0.0, 0.0, 0.0]",
+            "scenario.qd0",
+            "cannot be normalised to a unit quaternion (norm 0e0)",
+        ),
+        (
+            "[scenario]\nqd0 = [1.0, inf, 0.0, 0.0]",
+            "scenario.qd0[1]",
+            "must be finite (got inf)",
+        ),
+        (
+            "[scenario]\nomega0_rad_s = [0.0, 0.0, nan]",
+            "scenario.omega0_rad_s[2]",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[scenario]\nperiod_s = 0.0",
+            "scenario.period_s",
+            "must be > 0 (got 0)",
+        ),
+        (
+            "[scenario]\nperiod_s = -1e-3",
+            "scenario.period_s",
+            "must be > 0 (got -0.001)",
+        ),
+        (
+            "[scenario]\nperiod_s = nan",
+            "scenario.period_s",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[scenario]\nhorizon_s = 0.0",
+            "scenario.horizon_s",
+            "must be > 0 (got 0)",
+        ),
+        (
+            "[scenario]\nhorizon_s = -inf",
+            "scenario.horizon_s",
+            "must be finite (got -inf)",
+        ),
+        (
+            "[scenario]\nhorizon_s = 0.0005",
+            "scenario.horizon_s",
+            "must be at least one period (got 0.0005 < period_s 0.001)",
+        ),
+        // [reference]
+        (
+            "[reference]\namplitude_rad_s = [0.1, nan, -0.1]",
+            "reference.amplitude_rad_s[1]",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[reference]\nfrequency_rad_s = [inf, 0.5, 0.2]",
+            "reference.frequency_rad_s[0]",
+            "must be finite (got inf)",
+        ),
+        // [disturbance]
+        (
+            "[disturbance]\nslow_gain = nan",
+            "disturbance.slow_gain",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[disturbance]\npulse_amplitude_nm = inf",
+            "disturbance.pulse_amplitude_nm",
+            "must be finite (got inf)",
+        ),
+        (
+            "[disturbance]\npulse_sign = [1.0, -1.0, nan]",
+            "disturbance.pulse_sign[2]",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[disturbance]\npulse_start_s = [2.5, -inf, 7.5]",
+            "disturbance.pulse_start_s[1]",
+            "must be finite (got -inf)",
+        ),
+        (
+            "[disturbance]\npulse_width_s = 0.0",
+            "disturbance.pulse_width_s",
+            "must be > 0 (got 0)",
+        ),
+        (
+            "[disturbance]\npulse_width_s = nan",
+            "disturbance.pulse_width_s",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[disturbance]\nlogistic_edge_s = -0.01",
+            "disturbance.logistic_edge_s",
+            "must be > 0 (got -0.01)",
+        ),
+        (
+            "[disturbance]\nlogistic_edge_s = inf",
+            "disturbance.logistic_edge_s",
+            "must be finite (got inf)",
+        ),
+        // [controller]
+        (
+            "[controller]\nlambda_nm_s_rad = [4.36e-4, 0.0, 8.44e-4]",
+            "controller.lambda_nm_s_rad[1]",
+            "must be > 0 (got 0)",
+        ),
+        (
+            "[controller]\nlambda_nm_s_rad = [nan, 4.40e-4, 8.44e-4]",
+            "controller.lambda_nm_s_rad[0]",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[controller]\nrho_rad_s = [20.0, 20.0, -20.0]",
+            "controller.rho_rad_s[2]",
+            "must be > 0 (got -20)",
+        ),
+        (
+            "[controller]\nrho_rad_s = [20.0, inf, 20.0]",
+            "controller.rho_rad_s[1]",
+            "must be finite (got inf)",
+        ),
+        (
+            "[controller]\nm1_nm = [0.0, 5.5e-3, 3.4e-3]",
+            "controller.m1_nm[0]",
+            "must be > 0 (got 0)",
+        ),
+        (
+            "[controller]\nm1_nm = [5.5e-3, 5.5e-3, nan]",
+            "controller.m1_nm[2]",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[controller]\nm2_nm = [9.6e-3, 0.0, 4.9e-3]",
+            "controller.m2_nm[1]",
+            "must be > 0 (got 0)",
+        ),
+        (
+            "[controller]\nm2_nm = [-inf, 9.6e-3, 4.9e-3]",
+            "controller.m2_nm[0]",
+            "must be finite (got -inf)",
+        ),
+        (
+            "[controller]\nm1_nm = [9.6e-3, 5.5e-3, 3.4e-3]",
+            "controller.m1_nm[0]",
+            "must be < controller.m2_nm[0] (got M11 = 0.0096 >= M12 = 0.0096)",
+        ),
+        (
+            "[controller]\nm1_nm = [5.5e-3, 5.5e-3, 5.0e-3]",
+            "controller.m1_nm[2]",
+            "must be < controller.m2_nm[2] (got M31 = 0.005 >= M32 = 0.0049)",
+        ),
+        (
+            "[controller]\nm2_nm = [9.6e-3, 9.6e-3, 5.0e-3]",
+            "controller.m2_nm[2]",
+            "must not exceed vehicle.torque_limit_nm[2] (got M32 = 0.005 > Γ̄3 = 0.0049)",
+        ),
+        (
+            "[controller]\nshortest_rotation_hysteresis = nan",
+            "controller.shortest_rotation_hysteresis",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[controller]\nshortest_rotation_hysteresis = 1.0",
+            "controller.shortest_rotation_hysteresis",
+            "must be in [0, 1) (got 1)",
+        ),
+        (
+            "[controller]\nshortest_rotation_hysteresis = -0.01",
+            "controller.shortest_rotation_hysteresis",
+            "must be in [0, 1) (got -0.01)",
+        ),
+        // [observer]
+        (
+            "[observer]\nbandwidth_rad_s = 0.0",
+            "observer.bandwidth_rad_s",
+            "must be > 0 (got 0)",
+        ),
+        (
+            "[observer]\nbandwidth_rad_s = inf",
+            "observer.bandwidth_rad_s",
+            "must be finite (got inf)",
+        ),
+        (
+            "[observer]\nbandwidth_rad_s = 2000.0\ndiscretisation = \"euler\"",
+            "observer.bandwidth_rad_s",
+            "with discretisation = \"euler\" needs bandwidth_rad_s * scenario.period_s < 2 (got 2)",
+        ),
+        // [runtime]
+        (
+            "[runtime]\ndeadline_fraction = nan",
+            "runtime.deadline_fraction",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[runtime]\ndeadline_fraction = 1.5",
+            "runtime.deadline_fraction",
+            "must be in (0, 1) (got 1.5)",
+        ),
+        (
+            "[runtime]\ndeadline_fraction = 1.0",
+            "runtime.deadline_fraction",
+            "must be in (0, 1) (got 1)",
+        ),
+        (
+            "[runtime]\ndeadline_fraction = 0.0",
+            "runtime.deadline_fraction",
+            "must be in (0, 1) (got 0)",
+        ),
+        (
+            "[runtime]\nstartup_timeout_s = 0.0",
+            "runtime.startup_timeout_s",
+            "must be > 0 (got 0)",
+        ),
+        (
+            "[runtime]\nstartup_timeout_s = inf",
+            "runtime.startup_timeout_s",
+            "must be finite (got inf)",
+        ),
+        (
+            "[runtime]\nstatus_interval_s = -1.0",
+            "runtime.status_interval_s",
+            "must be > 0 (got -1)",
+        ),
+        (
+            "[runtime]\nstatus_interval_s = nan",
+            "runtime.status_interval_s",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[runtime]\nmonitor_buffer_ticks = 15",
+            "runtime.monitor_buffer_ticks",
+            "must be at least 16 (got 15)",
+        ),
+        (
+            "[runtime]\nmonitor_buffer_ticks = 0",
+            "runtime.monitor_buffer_ticks",
+            "must be at least 16 (got 0)",
+        ),
+        (
+            "[runtime]\ncatch_up_ticks = 0",
+            "runtime.catch_up_ticks",
+            "must be at least 1 (got 0)",
+        ),
+        (
+            "[runtime]\nmonitor_poll_ms = 0",
+            "runtime.monitor_poll_ms",
+            "must be > 0 (got 0)",
+        ),
+        (
+            "[runtime]\nspin_margin_us = 1000",
+            "runtime.spin_margin_us",
+            "must be shorter than scenario.period_s (got 1000 µs >= 1000 µs)",
+        ),
+        (
+            "[scenario]\nperiod_s = 1e-4\n[runtime]\nspin_margin_us = 100",
+            "runtime.spin_margin_us",
+            "must be shorter than scenario.period_s (got 100 µs >= 100 µs)",
+        ),
+        (
+            "[runtime.plant]\nfifo_priority = 0",
+            "runtime.plant.fifo_priority",
+            "must be in 1..=99 (got 0)",
+        ),
+        (
+            "[runtime.controller]\nfifo_priority = 100",
+            "runtime.controller.fifo_priority",
+            "must be in 1..=99 (got 100)",
+        ),
+        (
+            "[runtime.observer]\nfifo_priority = -1",
+            "runtime.observer.fifo_priority",
+            "must be in 1..=99 (got -1)",
+        ),
+        (
+            "[runtime.monitor]\nfifo_priority = 100",
+            "runtime.monitor.fifo_priority",
+            "must be in 1..=99 (got 100)",
+        ),
+    ];
+
+    /// The value at a dotted key path (`a.b.c`, `a.b[2]`) of a TOML table, if it is there.
+    fn toml_value<'a>(table: &'a toml::Table, field: &str) -> Option<&'a toml::Value> {
+        let (path, index) = match field.split_once('[') {
+            Some((p, rest)) => (p, Some(rest.trim_end_matches(']').parse::<usize>().ok()?)),
+            None => (field, None),
+        };
+        let mut keys = path.split('.');
+        let mut value = table.get(keys.next()?)?;
+        for key in keys {
+            value = value.as_table()?.get(key)?;
+        }
+        match index {
+            Some(i) => value.as_array()?.get(i),
+            None => Some(value),
+        }
+    }
+
+    /// The refusal of `toml`, as (field, constraint); panics unless it is a `ConfigError::Invalid`.
+    fn refusal_of(toml: &str) -> (String, String) {
+        match Config::from_toml_str(toml) {
+            Err(ConfigError::Invalid { field, constraint }) => (field, constraint),
+            Err(other) => panic!("{toml:?}: expected a refused value, got: {other}"),
+            Ok(_) => panic!("{toml:?}: accepted, but it must be refused"),
+        }
+    }
+
+    #[test]
+    fn every_refusal_names_its_field_and_constraint() {
+        let mut wrong = Vec::new();
+        for &(toml, field, words) in REFUSALS {
+            // The case itself must set the field it expects to be named (so that the name is a
+            // key path the user can find in their file), and be valid TOML for the schema.
+            let table: toml::Table = toml::from_str(toml).expect("the case is TOML");
+            assert!(
+                toml_value(&table, field).is_some(),
+                "case {toml:?} does not set `{field}`"
+            );
+            let (got_field, constraint) = refusal_of(toml);
+            let message = Config::from_toml_str(toml).unwrap_err().to_string();
+            if got_field != field || !constraint.contains(words) {
+                wrong.push(format!(
+                    "{toml:?}\n    expected `{field}` {words}\n    got      `{got_field}` {constraint}"
+                ));
+            }
+            // What the user reads: the field in backquotes, then the constraint.
+            assert_eq!(
+                message,
+                format!("invalid config: `{got_field}` {constraint}")
+            );
+        }
+        assert!(
+            wrong.is_empty(),
+            "refusals that name the wrong field or constraint:\n{}",
+            wrong.join("\n")
+        );
+    }
+
+    #[test]
+    fn values_just_inside_each_bound_are_accepted() {
+        // The other side of every bound with an edge, so that a check cannot pass its refusal
+        // case by refusing too much.
+        for toml in [
+            "[scenario]\nhorizon_s = 0.001",
+            "[scenario]\nq0 = [1e-5, 0.0, 0.0, 0.0]",
+            "[controller]\nm1_nm = [9.5e-3, 5.5e-3, 3.4e-3]",
+            "[controller]\nm2_nm = [9.6e-3, 9.6e-3, 4.9e-3]",
+            "[controller]\nshortest_rotation_hysteresis = 0.0",
+            "[controller]\nshortest_rotation_hysteresis = 0.999",
+            "[observer]\nbandwidth_rad_s = 1999.0\ndiscretisation = \"euler\"",
+            "[runtime]\ndeadline_fraction = 0.999",
+            "[runtime]\ndeadline_fraction = 0.001",
+            "[runtime]\nmonitor_buffer_ticks = 16",
+            "[runtime]\ncatch_up_ticks = 1",
+            "[runtime]\nmonitor_poll_ms = 1",
+            "[runtime]\nspin_margin_us = 999",
+            "[runtime.plant]\nfifo_priority = 1",
+            "[runtime.monitor]\nfifo_priority = 99",
+            "[disturbance]\nslow_gain = 0.0\npulse_amplitude_nm = 0.0\npulse_sign = [0.0, 0.0, 0.0]",
+            "[reference]\namplitude_rad_s = [0.0, 0.0, 0.0]\nfrequency_rad_s = [0.0, 0.0, 0.0]",
+        ] {
+            if let Err(e) = Config::from_toml_str(toml) {
+                panic!("{toml:?} is inside the bounds but was refused: {e}");
+            }
+        }
+    }
+
+    /// One way `validate()` refuses: a call of a check helper or of `invalid`, with the field
+    /// (a pattern: `{…}` stands for a formatted index or name) and what it must be shown to say.
+    #[derive(Debug)]
+    struct Site {
+        field: String,
+        /// Beginnings of the constraints this site produces, each needing a case.
+        constraints: Vec<String>,
+    }
+
+    /// The string literal starting at `text[at..]` (after optional whitespace and an optional
+    /// `format!(`), and the offset just past it.
+    fn literal_at(text: &str, at: usize) -> (String, usize) {
+        let mut rest = text[at..].trim_start();
+        if let Some(r) = rest.strip_prefix("format!(") {
+            rest = r.trim_start();
+        }
+        let rest = rest.strip_prefix('"').unwrap_or_else(|| {
+            panic!(
+                "validate(): expected a string literal at {:?}",
+                &text[at..(at + 60).min(text.len())]
+            )
+        });
+        let start = text.len() - rest.len();
+        let mut end = start;
+        let bytes = text.as_bytes();
+        while bytes[end] != b'"' || bytes[end - 1] == b'\\' {
+            end += 1;
+        }
+        (text[start..end].to_string(), end + 1)
+    }
+
+    /// The refusal sites of `validate()`, read from this file.
+    fn refusal_sites() -> Vec<Site> {
+        let source = include_str!("config.rs");
+        let start = source
+            .find("    pub fn validate(&self) -> Result<(), ConfigError> {\n")
+            .expect("validate() is in config.rs");
+        let body_start = source[start..].find('\n').unwrap() + start;
+        let body_end = source[body_start..].find("\n    }\n").unwrap() + body_start;
+        let body = &source[body_start..body_end];
+        let helpers: [(&str, &[&str]); 3] = [
+            ("check_finite(", &["must be finite"]),
+            ("check_positive(", &["must be finite", "must be > 0"]),
+            (
+                "check_unit_able(",
+                &["must be finite", "cannot be normalised"],
+            ),
+        ];
+        let mut sites = Vec::new();
+        for (call, constraints) in helpers {
+            for (at, _) in body.match_indices(call) {
+                let (field, _) = literal_at(body, at + call.len());
+                sites.push(Site {
+                    field,
+                    constraints: constraints.iter().map(|c| c.to_string()).collect(),
+                });
+            }
+        }
+        let helper_sites = sites.len();
+        let mut invalid_sites = 0;
+        for (at, _) in body.match_indices("invalid(") {
+            let (field, after_field) = literal_at(body, at + "invalid(".len());
+            // Past the field's `)` of format!, if any, and the comma.
+            let comma = body[after_field..].find(',').unwrap() + after_field;
+            let (constraint, _) = literal_at(body, comma + 1);
+            let prefix = constraint
+                .split(['{', '\\'])
+                .next()
+                .unwrap()
+                .trim_end()
+                .to_string();
+            sites.push(Site {
+                field,
+                constraints: vec![prefix],
+            });
+            invalid_sites += 1;
+        }
+        // Every way out with an error must be one of the sites above: each helper call ends in
+        // `)?` and each `invalid(` is returned with `Err(`. A refusal written any other way (a new
+        // helper, a `ConfigError` built in place) makes these counts differ.
+        assert_eq!(
+            body.matches(")?").count(),
+            helper_sites,
+            "validate() has a `?` that is not a check_finite/check_positive/check_unit_able call: \
+             teach this test the new kind of refusal"
+        );
+        assert_eq!(
+            body.matches("Err(").count(),
+            invalid_sites,
+            "validate() returns an error not made by invalid(): teach this test the new kind"
+        );
+        assert!(
+            !body.contains("ConfigError"),
+            "validate() builds a ConfigError in place"
+        );
+        sites
+    }
+
+    /// Whether `field` matches `pattern`, where `{…}` in the pattern stands for one or more
+    /// characters of an index or a key.
+    fn field_matches(pattern: &str, field: &str) -> bool {
+        match pattern.find('{') {
+            None => pattern == field,
+            Some(open) => {
+                let close = pattern[open..].find('}').unwrap() + open;
+                let (head, tail) = (&pattern[..open], &pattern[close + 1..]);
+                let Some(rest) = field.strip_prefix(head) else {
+                    return false;
+                };
+                (1..=rest.len()).any(|n| {
+                    rest[..n]
+                        .chars()
+                        .all(|c| c.is_ascii_alphanumeric() || c == '_')
+                        && field_matches(tail, &rest[n..])
+                })
+            }
+        }
+    }
+
+    #[test]
+    fn every_refusal_site_has_a_case() {
+        let produced: Vec<(String, String)> = REFUSALS
+            .iter()
+            .map(|&(toml, ..)| refusal_of(toml))
+            .collect();
+        let sites = refusal_sites();
+        // validate() had 35 sites when this was written; fewer means the reader lost some.
+        assert!(
+            sites.len() >= 35,
+            "only {} refusal sites found in validate()",
+            sites.len()
+        );
+        let mut missing = Vec::new();
+        for site in &sites {
+            for constraint in &site.constraints {
+                let covered = produced.iter().any(|(field, c)| {
+                    // A helper names an array element `field[i]`.
+                    let base = field.split('[').next().unwrap();
+                    (field_matches(&site.field, field) || field_matches(&site.field, base))
+                        && c.starts_with(constraint.as_str())
+                });
+                if !covered {
+                    missing.push(format!("`{}` {constraint}…", site.field));
+                }
+            }
+        }
+        assert!(
+            missing.is_empty(),
+            "refusals of validate() without a case in REFUSALS:\n  {}",
+            missing.join("\n  ")
+        );
+        // Two sites that no case could tell apart would let one case cover both.
+        for (i, a) in sites.iter().enumerate() {
+            for b in &sites[i + 1..] {
+                assert!(
+                    a.field != b.field || a.constraints.iter().all(|c| !b.constraints.contains(c)),
+                    "two refusals of `{}` say the same thing: {:?} / {:?}",
+                    a.field,
+                    a.constraints,
+                    b.constraints
+                );
+            }
+        }
     }
 }
