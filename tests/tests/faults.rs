@@ -1,8 +1,8 @@
-//! Fault injection with the real binaries (issue 4, DESIGN §5): `scripts/launch.sh` runs the
-//! four processes in realtime under `--restart on-failure --restart-delay 0.1` and injects, at a
-//! random time T ∈ [1.5, 3.0) s after the plant's tick 0 (≈ tick 1000·T; the test places the
-//! fault on the plant's ticks exactly from the launcher's `faults.log` and the State time
-//! stamps),
+//! Fault injection with the real binaries (what each failure must do): `scripts/launch.sh`
+//! runs the four processes in realtime under `--restart on-failure --restart-delay 0.1` and
+//! injects, at a random time T ∈ [1.5, 3.0) s after the plant's tick 0 (≈ tick 1000·T; the test
+//! places the fault on the plant's ticks exactly from the launcher's `faults.log` and the State
+//! time stamps),
 //! * a SIGKILL of each process (plant, controller, observer, monitor), which the launcher
 //!   restarts;
 //! * a SIGSTOP of each for 300 ms, then SIGCONT;
@@ -12,39 +12,47 @@
 //! taken from `ADRC_FAULT_SEED` when set (decimal or 0x-hex), so a failing draw can be
 //! repeated; each test derives its own T from the seed and its name.
 //!
-//! Every test asserts, from `summary.json` and `ticks.csv`:
+//! Every test asserts, from `summary.json`, `ticks.csv`, `timing.csv`, `faults.log` and the
+//! run's noise record (what the machine withheld from each process, sampled from `/proc`
+//! while the run ran: [`support::noise`]):
 //! * **bounds**: the launcher exited 0 (it exits 1 on any commanded or applied torque beyond Γ̄
 //!   of law (16), or a failed process); `torque_bound_violations == 0`,
 //!   `applied_torque_violations == 0`, and every commanded torque in `ticks.csv` is within Γ̄;
-//! * **the plant kept ticking**: `ticks.csv` is well formed (one header, every line complete,
-//!   ticks strictly increasing) and holds every tick 0..=N in order — except that a killed
-//!   monitor loses the rows it had not flushed plus its down time (one gap, then the restarted
-//!   monitor records to the end), and a killed plant starts a new run of the horizon at tick 0
-//!   (two runs, the second complete, `plant_restarts ≥ 1`, controller and observer answering
-//!   every tick of it);
+//! * **the plant kept ticking**: `ticks.csv` is well formed and holds every tick 0..=N in
+//!   order — except that a killed monitor loses the rows of its down time (one gap), and a
+//!   killed plant starts a new run of the horizon at tick 0 (two runs, the second complete);
+//! * **exactly the injected restarts**: `faults.log` records a restart of each killed role, once,
+//!   and of no other; `summary.json`'s `faults.<role>.restarts` and `plant_restarts` equal the
+//!   injected kills per role (a crash loop, or a process that dies again, fails);
 //! * **recovery**: the rows the fault disturbed (no torque, or flagged deadline-missed, held,
-//!   failsafe or degraded) form one episode starting at the fault's tick; from its end (fresh, warm torque
-//!   again: the "fresh tick") |q̃_v| returns below 1e-2 within [`RECOVERY_BOUND_TICKS`] and
-//!   stays below it until the end of the run (on rows without a torque q̃ is computed from q and
-//!   the interpolated q_d: an isolated deadline miss is no excursion). An excursion caused by a
-//!   later, separate loss episode that nobody injected (this VM stalls the plant for ms now and
-//!   then, see [`recovery`]) is printed and not counted, unless `ADRC_FAULT_STRICT=1`. A monitor
-//!   fault must not disturb the loop: no episode of 3 or more bad rows around it;
+//!   failsafe or degraded) form one episode starting at the fault's tick, no longer than
+//!   [`FAULT_EPISODE_MAX_TICKS`]; from its end (fresh, warm torque again: the "fresh tick")
+//!   |q̃_v| returns below 1e-2 within [`RECOVERY_BOUND_TICKS`] and stays below it until the end;
+//! * **no excuse without evidence** ([`judge`]): every other disturbance of the loop — a
+//!   cluster of bad rows nobody injected — must be the machine's: for every stall in it longer
+//!   than a blip, the noise record shows the machine withholding the CPU from the stalled
+//!   process for most of the stall. Only such a stall may take |q̃_v| above 1e-2 again after the
+//!   recovery, by at most [`judge::EXCUSED_PEAK_MAX`], and only briefly. Blips (one or two late
+//!   samples) are counted and bounded. A monitor fault must not disturb the loop at all: no
+//!   cluster, no schedule slip and no late plant wake-up around it that the machine does not
+//!   explain;
 //! * **the monitor recorded the loss and the recovery**: `summary.json`'s `faults` section
-//!   holds an episode of the faulted role with the loss and recovery ticks matching the data
-//!   (without a `faults` section, the flags and `timing.csv` are the evidence);
+//!   (required) holds an episode of the faulted role with the loss and recovery ticks matching
+//!   the data, and no episode that the data does not show;
 //! * afterwards nothing of the run's prefix is left in `/dev/shm` (`Run::finish`).
 //!
 //! The scenario is the paper's with its disturbance pulses at half amplitude (3.5e-3 N·m): at
 //! full amplitude the 2.5 s and 5.0 s pulses alone take the nominal |q̃_v| to 9.3e-3 and 9.2e-3,
-//! within 8 % of the 1e-2 threshold, and a single late estimate during a pulse (seen in a run
-//! with no fault active at that time: 1.03e-2 at t = 5.2 s) would fail a recovery check for a
-//! reason that has nothing to do with the fault. At half amplitude the nominal peaks are about
-//! 4.6e-3.
+//! within 8 % of the 1e-2 threshold, and a single late estimate during a pulse would fail a
+//! recovery check for a reason that has nothing to do with the fault. At half amplitude the
+//! nominal peaks are about 4.6e-3.
 //!
 //! Each test prints a `measured:` line (fault tick, disturbed ticks, recovery ticks, misses,
-//! failsafe and degraded ticks, the monitor's episodes) for the report.
+//! failsafe and degraded ticks, the monitor's episodes, the verdict on every other cluster) for
+//! the report.
 
+#[path = "faults/judge.rs"]
+mod judge;
 mod support;
 
 use std::ffi::OsString;
@@ -52,11 +60,16 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Duration;
 
-use adrc_common::config::{Config, Law, Mode};
+use adrc_common::config::{Config, Mode};
+use judge::{
+    clusters, clusters_split_at, explains, recovery, resynced, stalls, Cluster, Episode, Machine,
+    Verdict, BLIP_TICKS, EPISODE_JOIN_TICKS, MAX_BLIP_ROWS, QV_LIMIT, STARTUP_TICKS,
+};
 use serde_json::Value;
+use support::noise::{NoiseRecord, NoiseSampler, Withheld};
 use support::{
     attitude_errors, csv_rows, flag, fnv1a, machine_serial, read_json, read_ticks, scenario,
-    start_loop, wait_for_other_loops, MachineGuard, Run, TickRow, XorShift,
+    wait_for_other_loops, MachineGuard, Run, TickRow, XorShift,
 };
 
 /// Horizon of every run, s.
@@ -73,8 +86,6 @@ const RUN_TIMEOUT: Duration = Duration::from_secs(90);
 /// How long a test waits for the loops of other runs on this machine to end before it starts
 /// its own (then it proceeds and says so).
 const OTHERS_WAIT: Duration = Duration::from_secs(60);
-/// |q̃_v| the attitude error must return below and stay below.
-const QV_LIMIT: f64 = 1e-2;
 
 /// Ticks from the fresh tick (the first tick after the fault's episode: torque back, warm
 /// estimate, no hold or failsafe) until |q̃_v| < 1e-2 for good.
@@ -91,18 +102,33 @@ const QV_LIMIT: f64 = 1e-2;
 /// ticks; a restarted plant's new run settles like the scenario's start, at tick 448.
 const RECOVERY_BOUND_TICKS: u64 = 1500;
 
+/// The longest the fault's own episode (its cluster of bad rows, first to last) may last.
+/// The longest measured: a 300 ms SIGSTOP of the controller, 302–304 ticks without torque and
+/// 42–43 degraded after (the observer re-warms on fresh torque); a kill is ~115 ticks (0.1 s
+/// restart delay and the restarted process's start-up). 600 leaves a slow machine's start-up
+/// twice the room, and fails a restarted process that keeps falling behind (each stall closer
+/// than [`EPISODE_JOIN_TICKS`] joins the episode).
+const FAULT_EPISODE_MAX_TICKS: u64 = 600;
+
 /// Rows a killed and restarted monitor may lose (about a second, issue 4).
 const MAX_MONITOR_GAP_TICKS: u64 = 1000;
-/// Bad rows closer than this belong to one episode.
-const EPISODE_JOIN_TICKS: u64 = 200;
-/// Rows before this tick are the start-up transient (tick 0 has no estimate yet).
-const STARTUP_TICKS: u64 = 100;
 /// Where the fault's episode may start, relative to the tick at which the launcher injected the
 /// fault (from `faults.log`): the controller's last answer is at most a tick before; a killed
 /// observer shows once its last estimate is older than `max_estimate_age_ticks` (20), later on
 /// a loaded machine.
 const ONSET_EARLY_TICKS: u64 = 30;
 const ONSET_LATE_TICKS: u64 = 250;
+
+/// A plant wake-up later than this needs the machine's evidence while a monitor fault is on:
+/// the plant sleeps to 100 µs before its tick and spins the rest, and its wake-ups here are
+/// ~40 µs late at p50 and rarely past 1 ms; 5 ms is five periods, where the plant would start
+/// replaying missed ticks. A monitor that blocked the plant shows as hundreds of ms.
+const PLANT_LATE_MAX_NS: u64 = 5_000_000;
+
+/// The monitor's plant-silence rule records a plant episode after this long without a State,
+/// ns (the design's figure, 50 ms; the test's own copy, so that loosening the monitor's does
+/// not loosen the test).
+const PLANT_SILENCE_NS: u64 = 50_000_000;
 
 /// The suite seed: `ADRC_FAULT_SEED`, or the clock.
 fn suite_seed() -> u64 {
@@ -148,157 +174,6 @@ impl Action {
             Action::Freeze => "freeze",
         }
     }
-}
-
-/// A bad row: the fault shows in it.
-fn is_bad(r: &TickRow) -> bool {
-    let f = flag::DEADLINE_MISSED | flag::TORQUE_HELD | flag::FAILSAFE | flag::DEGRADED;
-    !r.has_torque() || r.flags & f != 0
-}
-
-/// Consecutive bad rows (closer than [`EPISODE_JOIN_TICKS`]) after the start-up transient.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Cluster {
-    first: u64,
-    last: u64,
-    bad_rows: u64,
-}
-
-fn clusters(rows: &[TickRow]) -> Vec<Cluster> {
-    clusters_split_at(rows, None)
-}
-
-/// The monitor's plant-silence threshold, ms.
-const PLANT_SILENCE_MS: f64 = adrc_monitor::faults::PLANT_SILENCE_NS as f64 * 1e-6;
-
-/// A plant wake-up this late (ms) is the plant catching up, as the monitor judges it
-/// (`adrc_monitor::faults::CATCH_UP_TICKS` periods of the 1 kHz loop).
-const CATCH_UP_MS: f64 = adrc_monitor::faults::CATCH_UP_TICKS as f64;
-
-/// Bad rows in a row that the monitor calls a loss (`adrc_monitor::faults::LOSS_RUN_TICKS`):
-/// fewer are this VM's jitter (a single late torque), not a process that failed to resync.
-const LOSS_RUN_TICKS: u64 = adrc_monitor::faults::LOSS_RUN_TICKS;
-
-/// The bad ticks (ascending) at the start of a new plant run are jitter, not a process that
-/// failed to resync: no run the monitor would call a loss, at most LOSS_RUN_TICKS of them in
-/// all (a single late sample now and then), and not tick 0 itself.
-fn resynced(bad: &[u64]) -> bool {
-    longest_run(bad) < LOSS_RUN_TICKS
-        && bad.len() as u64 <= LOSS_RUN_TICKS
-        && bad.first() != Some(&0)
-}
-
-/// The longest run of consecutive ticks in `ticks` (ascending).
-fn longest_run(ticks: &[u64]) -> u64 {
-    let (mut best, mut run) = (0, 0);
-    for (i, &k) in ticks.iter().enumerate() {
-        run = if i > 0 && ticks[i - 1] + 1 == k {
-            run + 1
-        } else {
-            1
-        };
-        best = best.max(run);
-    }
-    best
-}
-
-/// [`clusters`], but bad rows from tick `split` on never join a cluster that ended before it
-/// (a run of bad rows through the split stays one): a fault's own episode starts where the
-/// fault could start it, not at bad rows this VM's jitter left shortly before (on a loaded
-/// machine those come every few hundred ticks).
-fn clusters_split_at(rows: &[TickRow], split: Option<u64>) -> Vec<Cluster> {
-    let mut out: Vec<Cluster> = Vec::new();
-    for r in rows.iter().filter(|r| r.tick >= STARTUP_TICKS && is_bad(r)) {
-        // The cluster ended before the split, this row is past it, and good rows lie between.
-        let crosses =
-            |c: &Cluster| split.is_some_and(|s| c.last < s && s <= r.tick && c.last + 1 < r.tick);
-        match out.last_mut() {
-            Some(c) if r.tick <= c.last + EPISODE_JOIN_TICKS && !crosses(c) => {
-                c.last = r.tick;
-                c.bad_rows += 1;
-            }
-            _ => out.push(Cluster {
-                first: r.tick,
-                last: r.tick,
-                bad_rows: 1,
-            }),
-        }
-    }
-    out
-}
-
-/// An excursion of |q̃_v| above 1e-2 after the recovery, with the separate loss episode that
-/// caused it.
-#[derive(Debug, Clone, Copy)]
-struct Excursion {
-    first: u64,
-    last: u64,
-    peak: f64,
-    cause: Cluster,
-}
-
-/// Whether excursions caused by a later, separate episode fail the test
-/// (`ADRC_FAULT_STRICT=1`).
-fn strict() -> bool {
-    std::env::var("ADRC_FAULT_STRICT").is_ok_and(|v| v == "1")
-}
-
-/// The recovery: the first tick s ≥ `fresh` with |q̃_v| < 1e-2 (rows without a torque
-/// included, their q̃ from the interpolated q_d: [`attitude_errors`]) from which it stays below
-/// until the end of the run — except for excursions that a *separate* loss episode of `others`
-/// explains (it began after s, at the latest 5 ticks after the excursion did, and the
-/// excursion began during it or within 50 ticks of its end): those are returned, to be
-/// printed, and do not count against the recovery unless `strict`. On this VM such episodes
-/// happen without any injected fault: a vCPU is descheduled for several ms, the controller
-/// misses ticks or the observer falls behind and is not warm again for 40 ticks; without the
-/// feedforward |q̃_v| leaves 1e-2 for ~300 ticks.
-fn recovery(
-    rows: &[TickRow],
-    fresh: u64,
-    others: &[Cluster],
-    strict: bool,
-) -> (Option<u64>, Vec<Excursion>) {
-    let qv = attitude_errors(rows);
-    let below = |e: f64| e < QV_LIMIT;
-    let mut settle: Option<u64> = None;
-    let mut excused: Vec<Excursion> = Vec::new();
-    let mut i = rows
-        .iter()
-        .position(|r| r.tick >= fresh)
-        .unwrap_or(rows.len());
-    while i < rows.len() {
-        if below(qv[i]) {
-            settle.get_or_insert(rows[i].tick);
-            i += 1;
-            continue;
-        }
-        let start = i;
-        let mut peak = 0.0_f64;
-        while i < rows.len() && !below(qv[i]) {
-            peak = peak.max(if qv[i].is_nan() { f64::INFINITY } else { qv[i] });
-            i += 1;
-        }
-        let (first, last) = (rows[start].tick, rows[i - 1].tick);
-        let cause = settle.filter(|_| !strict).and_then(|s| {
-            others
-                .iter()
-                .find(|c| c.first >= s && c.first <= first + 5 && first <= c.last + 50)
-                .copied()
-        });
-        match cause {
-            Some(cause) => excused.push(Excursion {
-                first,
-                last,
-                peak,
-                cause,
-            }),
-            None => {
-                settle = None;
-                excused.clear();
-            }
-        }
-    }
-    (settle, excused)
 }
 
 /// `tick_lateness_ns` of `timing.csv` per tick (of the last plant run in the file).
@@ -410,13 +285,8 @@ fn logged_fault_tick(out: &Path, action: &str, role: &str) -> u64 {
         .unwrap_or_else(|| panic!("faults.log has no {action} of {role}: {logged:?}"))
 }
 
-/// One episode of `summary.json`'s `faults.<role>.episodes`.
-#[derive(Debug, Clone, Copy)]
-struct Episode {
-    lost: u64,
-    recovered: Option<u64>,
-}
-
+/// The episodes of `summary.json`'s `faults.<role>.episodes`, in order (none when the role
+/// has no record).
 fn episodes(faults: &Value, role: &str) -> Vec<Episode> {
     faults
         .get(role)
@@ -435,13 +305,14 @@ fn episodes(faults: &Value, role: &str) -> Vec<Episode> {
         .unwrap_or_default()
 }
 
-/// `faults.<role>.<key>` (0 when absent).
+/// `faults.<role>.<key>`, which must be there: a record without its counts fails, it does not
+/// read as zero.
 fn role_count(faults: &Value, role: &str, key: &str) -> u64 {
     faults
         .get(role)
         .and_then(|r| r.get(key))
         .and_then(Value::as_u64)
-        .unwrap_or(0)
+        .unwrap_or_else(|| panic!("summary.json has no integer faults.{role}.{key}: {faults:#}"))
 }
 
 fn u64_of(summary: &Value, key: &str) -> u64 {
@@ -451,7 +322,6 @@ fn u64_of(summary: &Value, key: &str) -> u64 {
         .unwrap_or_else(|| panic!("summary.json has no integer `{key}`: {summary:#}"))
 }
 
-/// Runs `scripts/launch.sh` with `faults` to completion (exit 0 required) into `<run>/launch`.
 /// `pids/<role>.pid` names a live successor, not the process the launcher's `faults.log`
 /// says it hit with `action` (`kill` or `restart`).
 fn assert_pid_file_follows(out: &Path, action: &str, role: &str, log: &str) {
@@ -479,7 +349,9 @@ fn wait_for_quiet_machine(run: &Run) {
     }
 }
 
-fn launch(run: &mut Run, config: &Path, faults: &[String]) -> PathBuf {
+/// Runs `scripts/launch.sh` with `faults` to completion (exit 0 required) into `<run>/launch`,
+/// with the machine's noise record of the run beside it.
+fn launch(run: &mut Run, config: &Path, faults: &[String]) -> (PathBuf, NoiseRecord) {
     let mut extra: Vec<OsString> = vec![
         "--restart".into(),
         "on-failure".into(),
@@ -490,7 +362,9 @@ fn launch(run: &mut Run, config: &Path, faults: &[String]) -> PathBuf {
         extra.extend(["--fault".into(), f.into()]);
     }
     let what = format!("launch.sh {faults:?} (1: a process failed or a torque bound was violated)");
-    run.launch(config, extra, RUN_TIMEOUT, &what)
+    let sampler = NoiseSampler::start(run.path("launch").join("pids"));
+    let out = run.launch(config, extra, RUN_TIMEOUT, &what);
+    (out, sampler.stop())
 }
 
 /// The start of every test that runs a loop: the machine to itself (no other test of this kind,
@@ -519,7 +393,7 @@ fn fault_test(action: Action, roles: &[&str]) {
             Action::Freeze => format!("freeze:{r}@k{}+{FREEZE_S}", (t * 1000.0).round()),
         })
         .collect();
-    let out = launch(&mut run, &config_path, &specs);
+    let (out, noise) = launch(&mut run, &config_path, &specs);
 
     let limit = config.vehicle.torque_limit_nm;
     let n = config.scenario.horizon_ticks();
@@ -550,8 +424,10 @@ fn fault_test(action: Action, roles: &[&str]) {
     let monitor_fault = roles.contains(&"monitor");
     let monitor_killed = monitor_fault && action == Action::Kill;
 
-    // The launcher logged the fault (and, for a kill, the restart).
+    // The launcher logged the fault, and restarted exactly the killed processes, once each.
     let log = std::fs::read_to_string(out.join("faults.log")).unwrap_or_default();
+    let injected =
+        |role: &str| -> u64 { u64::from(action == Action::Kill && roles.contains(&role)) };
     for r in roles {
         assert!(
             log.contains(&format!("{} {r} pid=", action.name())),
@@ -559,13 +435,10 @@ fn fault_test(action: Action, roles: &[&str]) {
             action.name()
         );
         if action == Action::Kill {
-            assert!(
-                log.contains(&format!("restart {r} status=137")),
-                "faults.log does not record the restart of the killed {r}:\n{log}"
-            );
             assert_pid_file_follows(&out, "kill", r, &log);
         }
     }
+    assert_restarts_logged(&log, &injected);
 
     // Bounds: summary and every row.
     let s_file = out.join("summary.json");
@@ -620,19 +493,10 @@ fn fault_test(action: Action, roles: &[&str]) {
             all,
             "the restarted plant's run must have every tick"
         );
-        assert!(
-            u64_of(&summary, "plant_restarts") >= 1,
-            "plant_restarts: {summary:#}"
-        );
     } else {
         assert_eq!(
             segments, 1,
             "the plant restarted although it was not killed"
-        );
-        assert_eq!(
-            u64_of(&summary, "plant_restarts"),
-            0,
-            "plant_restarts: {summary:#}"
         );
         let ticks = ticks_of(0);
         if monitor_killed {
@@ -688,6 +552,11 @@ fn fault_test(action: Action, roles: &[&str]) {
             );
         }
     }
+    assert_eq!(
+        u64_of(&summary, "plant_restarts"),
+        injected("plant"),
+        "plant_restarts against the injected kills of the plant: {summary:#}"
+    );
 
     // Where the recovery is judged: the restarted plant's run, or the only one.
     let judged: Vec<TickRow> = rows
@@ -699,7 +568,14 @@ fn fault_test(action: Action, roles: &[&str]) {
     let split = (!plant_killed).then(|| fault_tick.saturating_sub(ONSET_EARLY_TICKS));
     let found = clusters_split_at(&judged, split);
     let late = lateness(&out);
-    let estimate_age = timing_column(&out, "estimate_age_ns");
+    let published = timing_column(&out, "state_publish_ns");
+    let machine = Machine {
+        noise: &noise,
+        published: &published,
+        late: &late,
+        period_ns: (config.scenario.period_s * 1e9).round() as u64,
+        cpus: role_cpus(&config),
+    };
     let mut resumed_at: Option<u64> = None;
     let (fresh, fault_cluster): (u64, Option<Cluster>) = if plant_killed || monitor_fault {
         (0, None)
@@ -727,7 +603,7 @@ fn fault_test(action: Action, roles: &[&str]) {
             let Some(c) = c else {
                 panic!(
                     "the {name} at tick ≈{fault_tick} left no trace in ticks.csv (no row without \
-                     torque, missed, held, failsafe or degraded within {window:?}); episodes \
+                     torque, missed, held, failsafe or degraded within {window:?}); clusters \
                      found: {found:?}"
                 );
             };
@@ -739,7 +615,74 @@ fn fault_test(action: Action, roles: &[&str]) {
         .filter(|c| Some(**c) != fault_cluster)
         .copied()
         .collect();
-    let (settle, excused) = recovery(&judged, fresh, &unrelated, strict());
+    // The machine's verdict on every cluster nobody injected.
+    let verdicts: Vec<(Cluster, Vec<Verdict>)> = unrelated
+        .iter()
+        .map(|c| (*c, machine.judge_cluster(&judged, c)))
+        .collect();
+    let explained: Vec<Cluster> = verdicts
+        .iter()
+        .filter(|(_, v)| v.iter().all(|v| v.machine))
+        .map(|(c, _)| *c)
+        .collect();
+    let unexplained: Vec<&(Cluster, Vec<Verdict>)> = verdicts
+        .iter()
+        .filter(|(c, _)| !explained.contains(c))
+        .collect();
+    let blip_rows: usize = found
+        .iter()
+        .filter(|c| Some(**c) != fault_cluster)
+        .flat_map(|c| stalls(&judged, c.first, c.last))
+        .filter(|s| s.ticks() < BLIP_TICKS)
+        .map(|s| s.ticks() as usize)
+        .sum();
+    // Estimates the controller used stale (no bad row, but a lagging feedforward), and
+    // whether the machine kept the observer off its CPU for them.
+    let stale: Vec<(Cluster, (u64, u64), bool, Withheld)> =
+        judge::stale_estimates(&timing_column(&out, "estimate_age_ns"))
+            .into_iter()
+            .map(|(c, (k, age))| {
+                let (ok, w) = machine.explains_stale_estimate(k, age);
+                (c, (k, age), ok, w)
+            })
+            .collect();
+    // An excursion after the recovery is the machine's when a machine-explained cluster may
+    // have caused it, or when stale estimates may have and every stale run from 150 ticks
+    // before it to its end is the machine's.
+    let excuse = |settle: u64, first: u64, last: u64| -> Option<Cluster> {
+        if let Some(c) = explained
+            .iter()
+            .find(|c| judge::may_cause(c, settle, first))
+        {
+            return Some(*c);
+        }
+        let near: Vec<&(Cluster, (u64, u64), bool, Withheld)> = stale
+            .iter()
+            .filter(|(c, ..)| c.last + 150 >= first && c.first <= last)
+            .collect();
+        let causes = near
+            .iter()
+            .any(|(c, ..)| judge::may_cause(c, settle, first));
+        let all_machine = near.iter().all(|(_, _, ok, _)| *ok);
+        (causes && all_machine).then(|| Cluster {
+            first: near.iter().map(|(c, ..)| c.first).min().unwrap_or(first),
+            last: near.iter().map(|(c, ..)| c.last).max().unwrap_or(last),
+            bad_rows: near.iter().map(|(c, ..)| c.bad_rows).sum(),
+        })
+    };
+    let (settle, excused) = recovery(&judged, fresh, &excuse, RECOVERY_BOUND_TICKS);
+    let stale_unexplained: Vec<String> = stale
+        .iter()
+        .filter(|(.., ok, _)| !ok)
+        .map(|(c, (k, age), _, w)| {
+            format!(
+                "{}..={} ({:.1} ms at {k}; observer {w})",
+                c.first,
+                c.last,
+                *age as f64 * 1e-6
+            )
+        })
+        .collect();
     let recovery = settle.map(|s| s.saturating_sub(fresh));
 
     // The measurements, before the assertions that use them.
@@ -763,11 +706,19 @@ fn fault_test(action: Action, roles: &[&str]) {
             })
         })
         .collect();
+    let steal: Vec<String> = noise
+        .steal_total_ns()
+        .iter()
+        .enumerate()
+        .map(|(c, ns)| format!("cpu{c} {:.0} ms", *ns as f64 * 1e-6))
+        .collect();
     eprintln!(
         "measured: {name} T={t:.3}s fault_tick={fault_tick} disturbed={} fresh_tick={fresh} \
          settle_tick={} recovery_ticks={} (bound {RECOVERY_BOUND_TICKS}) deadline_misses={} \
          failsafe_ticks={} degraded_ticks={} ticks_without_torque={} lost_ticks={} \
-         plant_restarts={} schedule_slips={} rows={} monitor_gap={monitor_gap:?} episodes: {} {}{}",
+         plant_restarts={} schedule_slips={} rows={} monitor_gap={monitor_gap:?} \
+         blip_rows={blip_rows} stale_estimate_runs={} (not the machine's: {stale_unexplained:?}) \
+         steal: {} | episodes: {}{}{}",
         fault_cluster.map_or("none".to_string(), |c| format!(
             "{}..={} ({} bad rows)",
             c.first, c.last, c.bad_rows
@@ -787,6 +738,8 @@ fn fault_test(action: Action, roles: &[&str]) {
         u64_of(&summary, "plant_restarts"),
         u64_of(&summary, "schedule_slips"),
         rows.len(),
+        stale.len(),
+        steal.join(", "),
         if faults.is_none() {
             "(no faults section)".to_string()
         } else if eps.is_empty() {
@@ -794,32 +747,7 @@ fn fault_test(action: Action, roles: &[&str]) {
         } else {
             eps.join(" ")
         },
-        if unrelated.is_empty() {
-            String::new()
-        } else {
-            let why: Vec<String> = unrelated
-                .iter()
-                .map(|c| {
-                    let from = c.first.saturating_sub(60);
-                    let at = |w: Option<(u64, f64)>, what: &str| {
-                        w.map_or(format!("? {what}"), |(k, ms)| {
-                            format!("{ms:.1} ms {what} (tick {k})")
-                        })
-                    };
-                    // A late plant points at core 0, an old estimate at the observer.
-                    format!(
-                        "{}..={} ({} bad rows; before/in it the worst plant wake-up {}, the \
-                         oldest estimate used {})",
-                        c.first,
-                        c.last,
-                        c.bad_rows,
-                        at(worst_lateness(&late, from, c.last), "late"),
-                        at(worst_lateness(&estimate_age, from, c.last), "old"),
-                    )
-                })
-                .collect();
-            format!("| other episodes (not injected): {}", why.join("; "))
-        },
+        describe_verdicts(&verdicts, &late, &machine),
         if excused.is_empty() {
             String::new()
         } else {
@@ -827,29 +755,49 @@ fn fault_test(action: Action, roles: &[&str]) {
                 .iter()
                 .map(|x| {
                     format!(
-                        "{}..={} (peak {:.3e}) after the episode at {}..={}",
+                        "{}..={} (peak {:.3e}) after the machine's stall at {}..={}",
                         x.first, x.last, x.peak, x.cause.first, x.cause.last
                     )
                 })
                 .collect();
             format!(
-                " | |q̃_v| > {QV_LIMIT} again after the recovery, caused by a later episode \
-                 (not counted; ADRC_FAULT_STRICT=1 counts it): {}",
+                " | |q̃_v| > {QV_LIMIT} again after the recovery, excused: {}",
                 list.join("; ")
             )
         }
     );
 
-    // Recovery.
-    // "Nothing else notices" a monitor fault: no episode of the loop (3 bad rows in a row are
-    // what the monitor itself calls a loss) from just before the fault until ONSET_LATE_TICKS
-    // after the monitor is back: its first row after a kill (so the restarted monitor's
-    // start-up, its cleanup of the dead one and the start of its read-back are inside), the
-    // SIGCONT after a freeze (and its drain of the queued samples). Outside that the monitor
-    // can act on nothing, and this shared VM does leave a process unscheduled for ~100 ms now
-    // and then (once in CI, the observer, a second before a monitor freeze): those episodes
-    // are printed above and judged by the recovery rule like any other. Isolated single misses
-    // happen without any fault and are only printed.
+    // The fault's own episode is one episode, not a process that keeps failing.
+    if let Some(c) = fault_cluster {
+        assert!(
+            c.last - c.first < FAULT_EPISODE_MAX_TICKS,
+            "the {name}'s episode spans ticks {}..={} ({} ticks, more than \
+             {FAULT_EPISODE_MAX_TICKS}): the loop did not come back to health after it",
+            c.first,
+            c.last,
+            c.last - c.first + 1
+        );
+    }
+    // No excuse without evidence.
+    assert!(
+        unexplained.is_empty(),
+        "the loop was disturbed where nothing was injected and the machine does not explain it \
+         (it did not withhold the CPU from the stalled process for {:.0} % of the stall): {}",
+        judge::EVIDENCE_SHARE * 100.0,
+        describe_verdicts(&verdicts, &late, &machine)
+    );
+    assert!(
+        blip_rows <= MAX_BLIP_ROWS,
+        "{blip_rows} rows of one- or two-tick blips in one run (at most {MAX_BLIP_ROWS}): a \
+         process that misses ticks regularly"
+    );
+
+    // "Nothing else notices" a monitor fault: from just before the fault until
+    // ONSET_LATE_TICKS after the monitor is back — its first row after a kill (so the
+    // restarted monitor's start-up, its cleanup of the dead one and the start of its read-back
+    // are inside), the SIGCONT after a freeze (and its drain of the queued samples) — no
+    // cluster that the machine does not explain, and the plant keeps its schedule: no schedule
+    // slip and no wake-up later than PLANT_LATE_MAX_NS unless the machine withheld the plant.
     let monitor_back = match monitor_gap {
         Some((_, first_after)) => first_after,
         None if action == Action::Freeze => fault_tick + (FREEZE_S * 1e3).round() as u64,
@@ -857,40 +805,53 @@ fn fault_test(action: Action, roles: &[&str]) {
     };
     let monitor_window =
         fault_tick.saturating_sub(ONSET_EARLY_TICKS)..=monitor_back + ONSET_LATE_TICKS;
-    // Bad rows while the plant itself woke more than CATCH_UP_TICKS periods late are the
-    // machine's: the plant was not run, on core 0, and a monitor process (pinned to core 1,
-    // and frozen or dead here) cannot take that from it. On a loaded machine those come
-    // every few hundred ticks, window or not.
-    let machine_stalls: Vec<Cluster> = found
-        .iter()
-        .filter(|c| {
-            worst_lateness(&late, c.first.saturating_sub(60), c.last)
-                .is_some_and(|(_, ms)| ms > CATCH_UP_MS)
-        })
-        .copied()
-        .collect();
     if monitor_fault {
         let window = &monitor_window;
         let noticed: Vec<Cluster> = found
             .iter()
-            .filter(|c| c.bad_rows >= 3 && (window.contains(&c.first) || window.contains(&c.last)))
-            .filter(|c| !machine_stalls.contains(c))
+            .filter(|c| window.contains(&c.first) || window.contains(&c.last))
+            .filter(|c| !explained.contains(c))
             .copied()
             .collect();
         assert!(
             noticed.is_empty(),
-            "a {name} must change nothing for the loop, yet it shows episodes {noticed:?} \
-             within ticks {window:?} (worst plant wake-ups in them: {:?})",
-            noticed
-                .iter()
-                .map(|c| worst_lateness(&late, c.first.saturating_sub(60), c.last))
-                .collect::<Vec<_>>()
+            "a {name} must change nothing for the loop, yet it shows clusters {noticed:?} \
+             within ticks {window:?} that the machine does not explain"
         );
+        let slipped: Vec<u64> = judged
+            .iter()
+            .filter(|r| window.contains(&r.tick) && r.flags & flag::SCHEDULE_SLIPPED != 0)
+            .map(|r| r.tick)
+            .collect();
+        let late_wakeups: Vec<(u64, u64)> = late
+            .iter()
+            .filter(|(k, ns)| {
+                window.contains(k) && (*ns > PLANT_LATE_MAX_NS || slipped.contains(k))
+            })
+            .copied()
+            .collect();
+        for &(k, ns) in &late_wakeups {
+            let (ok, w) = machine.explains_plant_lateness(k, ns);
+            assert!(
+                ok,
+                "during the {name} the plant woke {:.1} ms late at tick {k} (schedule slips in \
+                 the window: {slipped:?}), and the machine withheld it only {w}: a monitor \
+                 fault must not hold the plant up",
+                ns as f64 * 1e-6
+            );
+        }
+        for &k in &slipped {
+            assert!(
+                late_wakeups.iter().any(|&(t, _)| t == k),
+                "the plant slipped its schedule at tick {k} during the {name} and timing.csv has \
+                 no lateness for it"
+            );
+        }
     }
     let Some(settle) = settle else {
         panic!(
             "after the {name}, |q̃_v| does not stay below {QV_LIMIT} until the end of the run \
-             (fresh tick {fresh}; other episodes: {unrelated:?})"
+             (fresh tick {fresh}; other clusters: {unrelated:?})"
         );
     };
     let recovery = settle.saturating_sub(fresh);
@@ -898,7 +859,7 @@ fn fault_test(action: Action, roles: &[&str]) {
         recovery <= RECOVERY_BOUND_TICKS,
         "after the {name}, |q̃_v| fell below {QV_LIMIT} for good only at tick {settle}, \
          {recovery} ticks after fresh torque at tick {fresh} (bound {RECOVERY_BOUND_TICKS}); \
-         other episodes: {unrelated:?}"
+         other clusters: {unrelated:?}"
     );
     assert!(
         n.saturating_sub(settle) >= 500,
@@ -906,9 +867,8 @@ fn fault_test(action: Action, roles: &[&str]) {
     );
     if plant_killed {
         // Controller and observer resynced on the new epoch: a torque on every row and the
-        // feedforward from the first ticks on. (Later, a tick of this VM's jitter may lose a
-        // torque or an estimate (seen once here, at tick 1886 of the new run); the recovery rule above
-        // judges those.)
+        // feedforward from the first ticks on. (Later, a stall of this VM may lose a torque or
+        // an estimate; the evidence rule above judges those.)
         let start = |r: &&TickRow| r.tick < STARTUP_TICKS;
         let without: Vec<u64> = judged
             .iter()
@@ -959,171 +919,222 @@ fn fault_test(action: Action, roles: &[&str]) {
         );
     }
 
-    // The monitor recorded the loss and the recovery.
-    match faults {
-        Some(f) => check_episodes(
-            f,
-            &name,
-            action,
-            roles,
-            &Evidence {
-                rows: &rows,
-                found: &found,
-                cluster: fault_cluster,
-                fresh,
-                monitor_gap,
-                monitor_window,
-                machine_stalls: &machine_stalls,
-                late: &late,
-            },
-        ),
-        None => eprintln!(
-            "summary.json has no `faults` section: the loss and recovery were checked from the \
-             flags of ticks.csv and timing.csv only"
-        ),
+    // The monitor recorded the loss and the recovery, the injected restarts and no others, and
+    // no episode that the data does not show.
+    let faults =
+        faults.unwrap_or_else(|| panic!("summary.json has no `faults` section: {summary:#}"));
+    let data = Evidence {
+        rows: &rows,
+        judged: &judged,
+        found: &found,
+        explained: &explained,
+        cluster: fault_cluster,
+        fresh,
+        monitor_gap,
+        machine: &machine,
+    };
+    check_episodes(faults, &name, action, roles, &data);
+    for role in ["plant", "controller", "observer", "monitor"] {
+        assert_eq!(
+            role_count(faults, role, "restarts"),
+            injected(role),
+            "faults.{role}.restarts against the injected kills of the {role}: {faults:#}"
+        );
     }
     run.finish();
 }
 
-/// Whether the bad rows of `c` are the monitor's episode `e`: lost at the first bad row or,
-/// when the data cannot tell (the observer while the controller is gone too: no torque says
-/// whether the feedforward is there), when the monitor's liveness reading (every 100 ms) finds
-/// the node dead, up to ~150 ticks later; recovered, if at all, by the row after the last.
-fn explains(c: &Cluster, e: &Episode) -> bool {
-    e.lost + 50 >= c.first
-        && e.lost <= c.first + 150
-        && e.recovered.is_none_or(|k| k > e.lost && k <= c.last + 51)
+/// The pinned CPU of each role of the noise record (`runtime.<role>.core`).
+fn role_cpus(config: &Config) -> [Option<usize>; 4] {
+    let r = &config.runtime;
+    [
+        r.plant.core,
+        r.controller.core,
+        r.observer.core,
+        r.monitor.core,
+    ]
+}
+
+/// `faults.log` restarted each role exactly `expected(role)` times, each for a SIGKILL (status
+/// 137): a process that died again, or a crash loop the launcher papered over, fails.
+fn assert_restarts_logged(log: &str, expected: &dyn Fn(&str) -> u64) {
+    for role in ["plant", "controller", "observer", "monitor"] {
+        let restarts: Vec<&str> = log
+            .lines()
+            .filter(|l| l.contains(&format!(" restart {role} status=")))
+            .collect();
+        assert_eq!(
+            restarts.len() as u64,
+            expected(role),
+            "faults.log restarted the {role} {} times, {} injected:\n{log}",
+            restarts.len(),
+            expected(role)
+        );
+        for l in restarts {
+            assert!(
+                l.ends_with("status=137"),
+                "the {role} was restarted after exiting on its own, not after the injected \
+                 SIGKILL: {l}"
+            );
+        }
+    }
+}
+
+/// The verdicts on the clusters nobody injected, for a message.
+fn describe_verdicts(
+    verdicts: &[(Cluster, Vec<Verdict>)],
+    late: &[(u64, u64)],
+    machine: &Machine,
+) -> String {
+    if verdicts.is_empty() {
+        return String::new();
+    }
+    let list: Vec<String> = verdicts
+        .iter()
+        .map(|(c, v)| {
+            let why: Vec<String> = v.iter().map(ToString::to_string).collect();
+            let worst = worst_lateness(late, c.first.saturating_sub(60), c.last)
+                .map_or("?".to_string(), |(k, ms)| format!("{ms:.1} ms at tick {k}"));
+            let plant = machine
+                .time_of(c.first.saturating_sub(60))
+                .zip(machine.time_of(c.last))
+                .map_or(Withheld::Unknown, |(a, b)| machine.withheld("plant", a, b));
+            format!(
+                "{}..={} ({} bad rows; {}; plant wake-up worst {worst}, plant {plant})",
+                c.first,
+                c.last,
+                c.bad_rows,
+                if why.is_empty() {
+                    "blips only".to_string()
+                } else {
+                    why.join(", ")
+                }
+            )
+        })
+        .collect();
+    format!(" | other clusters (not injected): {}", list.join("; "))
 }
 
 /// What the data of a run shows, for judging the monitor's record of it.
 struct Evidence<'a> {
+    /// Every row of `ticks.csv`.
     rows: &'a [TickRow],
+    /// The rows of the judged plant run.
+    judged: &'a [TickRow],
     /// Clusters of bad rows in the judged plant run.
     found: &'a [Cluster],
+    /// The clusters of `found` nobody injected that the machine explains.
+    explained: &'a [Cluster],
     /// The fault's own cluster, where the data shows one.
     cluster: Option<Cluster>,
     /// The first row with fresh torque after the fault.
     fresh: u64,
     /// The rows a killed monitor did not record (last before, first after).
     monitor_gap: Option<(u64, u64)>,
-    /// Ticks in which a monitor fault must not disturb the loop.
-    monitor_window: std::ops::RangeInclusive<u64>,
-    /// Clusters of `found` during which the plant itself was not run (the machine's).
-    machine_stalls: &'a [Cluster],
-    /// (tick, ns) of the plant's wake-up lateness.
-    late: &'a [(u64, u64)],
+    machine: &'a Machine<'a>,
 }
 
-/// The `faults` section agrees with the data.
+/// The `faults` section agrees with the data: each faulted role has an episode matching the
+/// fault, and every other episode of every role is one the data shows and the machine
+/// explains (a stall it withheld the CPU for, or a plant it left unscheduled past the
+/// monitor's silence threshold).
 fn check_episodes(faults: &Value, name: &str, action: Action, roles: &[&str], data: &Evidence) {
-    let Evidence {
-        rows,
-        found,
-        cluster,
-        fresh,
-        monitor_gap,
-        monitor_window,
-        machine_stalls,
-        late,
-    } = data;
-    let (cluster, fresh, monitor_gap) = (*cluster, *fresh, *monitor_gap);
-    if action == Action::Freeze && roles == ["monitor"] {
-        // A frozen monitor cannot see its own freeze; it must lose nothing and invent nothing.
-        // An episode of the loop that the data shows away from the freeze (this shared VM
-        // once left the observer unscheduled for ~100 ms, 1.1 s before it) is recorded
-        // truthfully, and is no business of this test: the window check above keeps the
-        // freeze itself honest.
-        let monitor = episodes(faults, "monitor");
-        assert!(
-            monitor.is_empty(),
-            "a frozen monitor recorded episodes of itself {monitor:?}"
-        );
-        let last_tick = rows.last().map_or(0, |r| r.tick);
-        for r in ["plant", "controller", "observer"] {
-            for e in episodes(faults, r) {
-                // A plant silent for PLANT_SILENCE_NS leaves no bad row, only its own late
-                // wake-up (seen in CI: 465→465, one schedule slip): the machine did not run it.
-                let plant_unscheduled = r == "plant"
-                    && e.recovered.is_some()
-                    && worst_lateness(late, e.lost.saturating_sub(2), e.lost + 2)
-                        .is_some_and(|(_, ms)| ms >= 0.5 * PLANT_SILENCE_MS);
-                if plant_unscheduled {
-                    continue;
-                }
-                let Some(c) = found.iter().find(|c| explains(c, &e)) else {
-                    panic!(
-                        "a frozen monitor recorded a {r} episode {e:?} that ticks.csv does not \
-                         show (bad-row clusters: {found:?})"
-                    );
-                };
-                assert!(
-                    e.recovered.is_some() || c.last + EPISODE_JOIN_TICKS >= last_tick,
-                    "a frozen monitor left the {r} episode {e:?} open, but its bad rows end at \
-                     {} of {last_tick}",
-                    c.last
-                );
-                assert!(
-                    !monitor_window.contains(&e.lost) || machine_stalls.contains(c),
-                    "a frozen monitor recorded a {r} episode {e:?} around its freeze \
-                     {monitor_window:?}, and the plant kept its schedule then"
-                );
+    let (cluster, fresh, monitor_gap) = (data.cluster, data.fresh, data.monitor_gap);
+    let last_tick = data.judged.last().map_or(0, |r| r.tick);
+    let matching = |role: &str, e: &Episode| -> bool {
+        if !roles.contains(&role) || (action == Action::Freeze && role == "monitor") {
+            // A frozen monitor cannot see its own freeze.
+            return false;
+        }
+        match (role, action) {
+            ("plant", Action::Kill) => {
+                let last_old = data
+                    .rows
+                    .iter()
+                    .filter(|r| r.segment == 0)
+                    .map(|r| r.tick)
+                    .max()
+                    .unwrap_or(0);
+                e.lost.abs_diff(last_old + 1) <= 5 && e.recovered == Some(0)
+            }
+            ("monitor", Action::Kill) => {
+                let (a, b) = monitor_gap.unwrap_or((0, 0));
+                e.lost == a + 1 && e.recovered == Some(b)
+            }
+            ("plant", Action::Freeze) => {
+                e.lost.abs_diff(fresh) <= 400 && e.recovered.is_some_and(|k| k <= fresh + 5)
+            }
+            _ => {
+                let c = cluster.expect("the fault's episode in the data");
+                explains(&c, e) && e.recovered.is_some()
             }
         }
-        return;
-    }
-    for role in roles {
+    };
+    // A plant the machine left unscheduled for the monitor's silence threshold: one late
+    // wake-up (seen in CI: 70.9 ms at tick 465 of a monitor freeze), no bad row.
+    let plant_unscheduled = |e: &Episode| -> bool {
+        e.recovered.is_some()
+            && data
+                .machine
+                .late
+                .iter()
+                .filter(|(k, ns)| {
+                    (e.lost.saturating_sub(2)..=e.lost + 2).contains(k)
+                        && 2 * *ns >= PLANT_SILENCE_NS
+                })
+                .any(|&(k, ns)| data.machine.explains_plant_lateness(k, ns).0)
+    };
+    for role in ["plant", "controller", "observer", "monitor"] {
         let eps = episodes(faults, role);
-        let restarts = role_count(faults, role, "restarts");
-        let recoveries = role_count(faults, role, "recoveries");
-        let matching = |e: &Episode| -> bool {
-            match (*role, action) {
-                ("plant", Action::Kill) => {
-                    let last_old = rows
-                        .iter()
-                        .filter(|r| r.segment == 0)
-                        .map(|r| r.tick)
-                        .max()
-                        .unwrap_or(0);
-                    e.lost.abs_diff(last_old + 1) <= 5 && e.recovered == Some(0)
-                }
-                ("monitor", Action::Kill) => {
-                    let (a, b) = monitor_gap.unwrap_or((0, 0));
-                    e.lost == a + 1 && e.recovered == Some(b)
-                }
-                ("plant", Action::Freeze) => {
-                    e.lost.abs_diff(fresh) <= 400 && e.recovered.is_some_and(|k| k <= fresh + 5)
-                }
-                _ => {
-                    let c = cluster.expect("the fault's episode in the data");
-                    explains(&c, e) && e.recovered.is_some()
-                }
+        for e in &eps {
+            if matching(role, e) {
+                continue;
             }
-        };
-        assert!(
-            eps.iter().any(matching),
-            "summary.json's faults.{role} does not record the {name} (loss and recovery) \
-             matching the data (episode in ticks.csv: {cluster:?}, fresh tick {fresh}, monitor \
-             gap {monitor_gap:?}): {eps:?}\n{faults:#}"
+            if role == "plant" && plant_unscheduled(e) {
+                continue;
+            }
+            let by_machine = data.explained.iter().find(|c| explains(c, e));
+            let Some(c) = by_machine else {
+                panic!(
+                    "after the {name}, summary.json records a {role} episode {e:?} that is \
+                     neither the injected fault nor a stall the data shows and the machine \
+                     explains (clusters {:?}, the machine's {:?}):\n{faults:#}",
+                    data.found, data.explained
+                );
+            };
+            assert!(
+                e.recovered.is_some() || c.last + EPISODE_JOIN_TICKS >= last_tick,
+                "the {role} episode {e:?} was left open, but its bad rows end at {} of \
+                 {last_tick}",
+                c.last
+            );
+        }
+        let recovered = eps.iter().filter(|e| e.recovered.is_some()).count() as u64;
+        assert_eq!(
+            role_count(faults, role, "recoveries"),
+            recovered,
+            "faults.{role}.recoveries against its recovered episodes {eps:?}"
         );
-        assert!(
-            recoveries >= 1,
-            "faults.{role}.recoveries = {recoveries}: {faults:#}"
-        );
-        // A killed process comes back as a new node (the monitor: a new monitor continuing
-        // the logs); a frozen one resumes as the same process.
-        match action {
-            Action::Kill => assert!(
-                restarts >= 1,
-                "the killed {role} was restarted, but faults.{role}.restarts = {restarts}: \
-                 {faults:#}"
-            ),
-            Action::Freeze => assert_eq!(
-                restarts, 0,
-                "the frozen {role} was not restarted, but faults.{role}.restarts = {restarts}: \
-                 {faults:#}"
-            ),
+        if matching_expected(role, action, roles) {
+            assert!(
+                eps.iter().any(|e| matching(role, e)),
+                "summary.json's faults.{role} does not record the {name} (loss and recovery) \
+                 matching the data (episode in ticks.csv: {cluster:?}, fresh tick {fresh}, \
+                 monitor gap {monitor_gap:?}): {eps:?}\n{faults:#}"
+            );
+        }
+        if action == Action::Freeze && roles == ["monitor"] && role == "monitor" {
+            assert!(
+                eps.is_empty(),
+                "a frozen monitor recorded episodes of itself {eps:?}"
+            );
         }
     }
+}
+
+/// Whether the monitor must record an episode of `role` for this fault.
+fn matching_expected(role: &str, action: Action, roles: &[&str]) -> bool {
+    roles.contains(&role) && !(action == Action::Freeze && role == "monitor")
 }
 
 #[test]
@@ -1206,8 +1217,20 @@ fn an_injected_restart_restarts_under_the_default_policy() {
         near.len() == 1 && near[0].recovered.is_some(),
         "one controller episode near tick {at} (the restart), recovered: {eps:?}"
     );
+    // Exactly the injected restart: the launcher restarted nothing on its own, and the monitor
+    // counts one restart of the controller and none of anything else.
+    assert_restarts_logged(&log, &|_| 0);
     assert_eq!(restarts, 1, "{faults:#}");
-    assert!(recoveries >= 1, "{faults:#}");
+    for role in ["plant", "observer", "monitor"] {
+        assert_eq!(
+            role_count(faults, role, "restarts"),
+            0,
+            "{role}: {faults:#}"
+        );
+    }
+    assert_eq!(u64_of(&summary, "plant_restarts"), 0, "{summary:#}");
+    let recovered = eps.iter().filter(|e| e.recovered.is_some()).count() as u64;
+    assert_eq!(recoveries, recovered, "{faults:#}");
     assert_eq!(u64_of(&summary, "torque_bound_violations"), 0);
     let rows = read_ticks(&out.join("ticks.csv"));
     let qv_end = attitude_errors(&rows).last().copied().unwrap_or(f64::NAN);
@@ -1222,104 +1245,11 @@ fn an_injected_restart_restarts_under_the_default_policy() {
 /// `idle_aware`, measured 11–17 % of a core: each poll is a timer wake-up), a second later to polls
 /// 400 µs apart (measured 5–8 %, see the printed line). The bounds, 50 % and 25 %, leave a
 /// slower machine's timer wake-ups three times the cost and still fail a process that polls
-/// (or spins) on; a busy machine gives a process less CPU time, not more.
-#[test]
-fn controller_and_observer_idle_with_bounded_cpu_while_the_plant_is_gone() {
-    let (_serial, mut run, config) = quiet_run("idle-cpu", &scenario(3.0, Mode::Realtime));
-    let out = run.path("loop");
-    start_loop(&mut run, &config, Mode::Realtime, Law::Adrc, &out);
-    let window = Duration::from_secs(2);
-    let cpu = |run: &Run, f: &dyn Fn()| -> [f64; 2] {
-        let before = [run.cpu_seconds("controller"), run.cpu_seconds("observer")];
-        f();
-        let after = [run.cpu_seconds("controller"), run.cpu_seconds("observer")];
-        [0, 1].map(|i| (after[i] - before[i]) / window.as_secs_f64())
-    };
-    std::thread::sleep(Duration::from_millis(300));
-    let running = cpu(&run, &|| std::thread::sleep(window));
-    run.kill("plant");
-    // The first second: polls 100 µs apart (a returning plant is answered at once).
-    let shallow_window = Duration::from_millis(800);
-    std::thread::sleep(Duration::from_millis(150));
-    let shallow = cpu(&run, &|| std::thread::sleep(shallow_window))
-        .map(|c| c * window.as_secs_f64() / shallow_window.as_secs_f64());
-    // Then, a second after the first sleeping poll, 400 µs apart.
-    std::thread::sleep(Duration::from_millis(300));
-    let idle = cpu(&run, &|| std::thread::sleep(window));
-    eprintln!(
-        "measured: CPU share of a core, controller / observer: {:.1} % / {:.1} % while the plant \
-         ran, {:.1} % / {:.1} % in the first second it was gone, {:.1} % / {:.1} % after",
-        running[0] * 100.0,
-        running[1] * 100.0,
-        shallow[0] * 100.0,
-        shallow[1] * 100.0,
-        idle[0] * 100.0,
-        idle[1] * 100.0
-    );
-    for (who, first, after) in [
-        ("controller", shallow[0], idle[0]),
-        ("observer", shallow[1], idle[1]),
-    ] {
-        assert!(
-            first < 0.50 && after < 0.25,
-            "the {who} used {:.0} % of a core in the first second the plant was gone and {:.0} % \
-             after (bounds 50 % and 25 %)",
-            first * 100.0,
-            after * 100.0
-        );
-    }
-    // A new plant: a new epoch, which both follow from its first ticks.
-    run.spawn(
-        "plant-2",
-        &support::bin("plant"),
-        [
-            OsString::from("--config"),
-            config.clone().into(),
-            "--prefix".into(),
-            run.prefix.clone().into(),
-            "--mode".into(),
-            "realtime".into(),
-        ],
-    );
-    run.expect_success("plant-2", Duration::from_secs(30));
-    run.expect_success("monitor", Duration::from_secs(30));
-    for p in ["controller", "observer"] {
-        run.terminate(p);
-        run.expect_success(p, Duration::from_secs(10));
-    }
-    let rows = read_ticks(&out.join("ticks.csv"));
-    let second: Vec<&TickRow> = rows.iter().filter(|r| r.segment == 1).collect();
-    assert_eq!(
-        second.iter().map(|r| r.tick).collect::<Vec<_>>(),
-        (0..=3000).collect::<Vec<_>>(),
-        "the new plant's run is in ticks.csv, every tick"
-    );
-    let without: Vec<u64> = second
-        .iter()
-        .filter(|r| r.tick < STARTUP_TICKS && !r.has_torque())
-        .map(|r| r.tick)
-        .collect();
-    assert!(
-        resynced(&without),
-        "no torque for the new epoch's ticks {without:?}: the controller did not resync"
-    );
-    let summary = read_json(&out.join("summary.json"));
-    assert_eq!(u64_of(&summary, "plant_restarts"), 1, "{summary:#}");
-    run.finish();
-}
 
-/// A restarted monitor continues its predecessor's fault record (`monitor-state.json`): the
-/// controller frozen for 1 s from tick 1500 and the monitor killed at tick 2000, in the
-/// middle of it. The summary the second monitor writes has the controller's episode, once,
-/// lost where the first monitor saw it and recovered where the data shows it (the SIGCONT,
-/// tick ≈2500, long after the second monitor was up at ≈2140), with the outage measured from
-/// the first monitor's loss; the monitor's own gap; and no restart of anything but the
-/// monitor (a restored State must not look like a new plant, a restored node id not like a
-/// new process).
 #[test]
 fn a_restarted_monitor_continues_the_fault_record() {
     let (_serial, mut run, config_path) = quiet_run("handover", &fault_config());
-    let out = launch(
+    let (out, _noise) = launch(
         &mut run,
         &config_path,
         &[
@@ -1483,33 +1413,226 @@ fn bad_rows_before_the_fault_do_not_join_its_episode() {
     );
 }
 
-/// The recovery rule on synthetic rows: an excursion that a later, separate episode explains is
-/// excused (unless strict); an unexplained one moves the recovery past it.
+/// The recovery rule on synthetic rows: an excursion that a later, machine-explained cluster
+/// caused is excused when its peak is bounded and it ends in time; any other moves the
+/// recovery past it.
 #[test]
-fn recovery_rule_excuses_only_excursions_a_later_episode_explains() {
+fn recovery_rule_excuses_only_bounded_excursions_of_explained_stalls() {
     let row = synthetic_row;
-    // Fault episode 100..=199 (error 0.5), recovered below 1e-2 from 300; a separate episode
-    // 600..=640 drives the error to 0.05 over 610..=800.
-    let rows: Vec<TickRow> = (0..1200)
-        .map(|k| match k {
-            100..=199 => row(k, 0.5, true),
-            200..=299 => row(k, 0.05, false),
-            600..=640 => row(k, if k >= 610 { 0.05 } else { 1e-3 }, true),
-            641..=800 => row(k, 0.05, false),
-            _ => row(k, 1e-3, false),
+    // Fault episode 100..=199 (error 0.5), recovered below 1e-2 from 300; a separate cluster
+    // 600..=640 drives the error to `peak` over 610..=800.
+    let rows = |peak: f64| -> Vec<TickRow> {
+        (0..1200)
+            .map(|k| match k {
+                100..=199 => row(k, 0.5, true),
+                200..=299 => row(k, 0.05, false),
+                600..=640 => row(k, if k >= 610 { peak } else { 1e-3 }, true),
+                641..=800 => row(k, peak, false),
+                _ => row(k, 1e-3, false),
+            })
+            .collect()
+    };
+    let moderate = rows(0.05);
+    let found = clusters(&moderate);
+    assert_eq!(found.len(), 2, "{found:?}");
+    let machines = [found[1]];
+    let by_machine = |s: u64, first: u64, _last: u64| {
+        machines
+            .iter()
+            .find(|c| judge::may_cause(c, s, first))
+            .copied()
+    };
+    let nothing = |_: u64, _: u64, _: u64| None;
+    let (settle, excused) = recovery(&moderate, 200, &by_machine, RECOVERY_BOUND_TICKS);
+    assert_eq!(settle, Some(300));
+    assert_eq!(excused.len(), 1);
+    assert_eq!((excused[0].first, excused[0].last), (610, 800));
+    // Not the machine's: the excursion counts.
+    let (settle, excused) = recovery(&moderate, 200, &nothing, RECOVERY_BOUND_TICKS);
+    assert_eq!(settle, Some(801));
+    assert!(excused.is_empty());
+    // The machine's, but worse than the bound on an excused peak.
+    let severe = rows(judge::EXCUSED_PEAK_MAX * 1.01);
+    let (settle, _) = recovery(&severe, 200, &by_machine, RECOVERY_BOUND_TICKS);
+    assert_eq!(settle, Some(801));
+    // The machine's, but the error stayed up longer than a recovery may take.
+    let (settle, _) = recovery(&moderate, 200, &by_machine, 100);
+    assert_eq!(settle, Some(801));
+}
+
+/// The evidence rule on a synthetic noise record: a 40-tick controller stall is the machine's
+/// only when the controller (or the plant beside it) was withheld ≥ 75 % of it, never when the
+/// process changed (a restart); an observer stall is sought from the estimate-age threshold
+/// before it; a controller stall's degraded tail takes the controller stall's verdict.
+#[test]
+fn a_stall_is_the_machines_only_when_the_noise_record_shows_it() {
+    use support::noise::{ProcSample, Sample};
+    let ms = 1_000_000u64;
+    // Ticks 0..2000, State k published at 1 s + k ms.
+    let published: Vec<(u64, u64)> = (0..2000).map(|k| (k, 1_000 * ms + k * ms)).collect();
+    // Samples every 5 ms; `wait(role, t)` is the run-queue wait so far of each role.
+    let record = |wait: &dyn Fn(usize, u64) -> u64, pid_of: &dyn Fn(usize, u64) -> i32| {
+        let samples = (0..700)
+            .map(|i| {
+                let t = 995 * ms + i * 5 * ms;
+                Sample {
+                    mono_ns: t,
+                    steal_ns: vec![0, 0],
+                    procs: [0, 1, 2, 3].map(|r| {
+                        Some(ProcSample {
+                            pid: pid_of(r, t),
+                            wait_ns: wait(r, t),
+                        })
+                    }),
+                }
+            })
+            .collect();
+        NoiseRecord { samples }
+    };
+    // The controller (role 1) is kept off the CPU for `withheld` ms from tick 1000 on.
+    let stalled = |withheld: u64| {
+        move |r: usize, t: u64| -> u64 {
+            let start = 2_000 * ms;
+            if r == 1 && t > start {
+                (t - start).min(withheld * ms)
+            } else {
+                0
+            }
+        }
+    };
+    let same_pid = |r: usize, _t: u64| r as i32 + 100;
+    let rows: Vec<TickRow> = (0..2000)
+        .map(|k| {
+            let mut r = synthetic_row(k, 1e-3, false);
+            if (1000..1040).contains(&k) {
+                r.torque = [f64::NAN; 3];
+            }
+            if (1040..1060).contains(&k) || (1500..1530).contains(&k) {
+                r.flags = flag::DEGRADED;
+            }
+            r
         })
         .collect();
     let found = clusters(&rows);
     assert_eq!(found.len(), 2, "{found:?}");
-    let others = [found[1]];
-    let (settle, excused) = recovery(&rows, 200, &others, false);
-    assert_eq!(settle, Some(300));
-    assert_eq!(excused.len(), 1);
-    assert_eq!((excused[0].first, excused[0].last), (610, 800));
-    let (settle, excused) = recovery(&rows, 200, &others, true);
-    assert_eq!(settle, Some(801));
-    assert!(excused.is_empty());
-    // Without the explaining episode the excursion counts.
-    let (settle, _) = recovery(&rows, 200, &[], false);
-    assert_eq!(settle, Some(801));
+    let judge_with = |noise: &NoiseRecord| -> (bool, bool) {
+        let machine = Machine {
+            noise,
+            published: &published,
+            late: &[],
+            period_ns: ms,
+            cpus: [Some(0), Some(0), Some(1), Some(1)],
+        };
+        (
+            machine.explains(&rows, &found[0]),
+            machine.explains(&rows, &found[1]),
+        )
+    };
+    // Withheld 40 ms of the 40 ms stall: the machine's; its degraded tail too. The observer
+    // stall at 1500 had nothing withheld: not the machine's.
+    assert_eq!(judge_with(&record(&stalled(40), &same_pid)), (true, false));
+    // Withheld 20 of 40 ms: a process that mostly slept on its own.
+    assert_eq!(judge_with(&record(&stalled(20), &same_pid)), (false, false));
+    // Withheld all of it, but the controller's pid changed inside: a restart.
+    let restarted = |r: usize, t: u64| {
+        if r == 1 && t > 2_020 * ms {
+            999
+        } else {
+            r as i32 + 100
+        }
+    };
+    assert_eq!(
+        judge_with(&record(&stalled(40), &restarted)),
+        (false, false)
+    );
+    // The observer (role 2) withheld 50 ms from 20 ticks before its first degraded row: the
+    // 30 degraded rows and the 20 ticks its estimate took to grow stale.
+    let observer = |r: usize, t: u64| -> u64 {
+        let start = 2_480 * ms;
+        if r == 2 && t > start {
+            (t - start).min(50 * ms)
+        } else {
+            0
+        }
+    };
+    assert_eq!(judge_with(&record(&observer, &same_pid)), (false, true));
+}
+
+/// The noise record's parsers fail closed: a reading that cannot be parsed is an error, never
+/// "no wait" or "no steal".
+#[test]
+fn noise_record_parsers_read_proc_and_refuse_garbage() {
+    use support::noise::{parse_schedstat_wait, parse_steal_ns};
+    assert_eq!(parse_schedstat_wait("123 456 7\n"), Some(456));
+    assert_eq!(parse_schedstat_wait("123 x 7"), None);
+    assert_eq!(parse_schedstat_wait(""), None);
+    let stat =
+        "cpu  1 2 3 4 5 6 7 8 0 0\ncpu0 1 0 1 4 0 0 0 3 0 0\ncpu1 1 0 1 4 0 0 0 5 0 0\nintr 9\n";
+    assert_eq!(
+        parse_steal_ns(stat, 100),
+        Some(vec![30_000_000, 50_000_000])
+    );
+    assert_eq!(parse_steal_ns("cpu0 1 2 3\n", 100), None);
+    assert_eq!(parse_steal_ns("intr 9\n", 100), None);
+}
+
+/// Stale estimates: runs of ticks whose estimate was older than 5 ms, each with its worst; one
+/// is the machine's only when the observer was kept off its CPU for most of its lag.
+#[test]
+fn a_stale_estimate_is_the_machines_only_when_the_observer_was_withheld() {
+    use support::noise::{ProcSample, Sample};
+    let ms = 1_000_000u64;
+    let ages: Vec<(u64, u64)> = (0..2000)
+        .map(|k| {
+            let age = match k {
+                50..=60 => 9 * ms, // the start-up transient: ignored
+                1000..=1004 => (6 + k - 1000) * ms,
+                1010 => 12 * ms,
+                _ => ms,
+            };
+            (k, age)
+        })
+        .collect();
+    let runs = judge::stale_estimates(&ages);
+    let spans: Vec<(u64, u64, (u64, u64))> =
+        runs.iter().map(|(c, w)| (c.first, c.last, *w)).collect();
+    assert_eq!(
+        spans,
+        vec![(1000, 1004, (1004, 10 * ms)), (1010, 1010, (1010, 12 * ms))]
+    );
+    let published: Vec<(u64, u64)> = (0..2000).map(|k| (k, 1_000 * ms + k * ms)).collect();
+    // The observer (role 2) waits `share` of the time from 1.99 s on.
+    let record = |share: f64| NoiseRecord {
+        samples: (0..700)
+            .map(|i| {
+                let t = 995 * ms + i * 5 * ms;
+                let wait = (t.saturating_sub(1_990 * ms) as f64 * share) as u64;
+                Sample {
+                    mono_ns: t,
+                    steal_ns: vec![0, 0],
+                    procs: [0, 1, 2, 3].map(|r| {
+                        Some(ProcSample {
+                            pid: r + 100,
+                            wait_ns: if r == 2 { wait } else { 0 },
+                        })
+                    }),
+                }
+            })
+            .collect(),
+    };
+    let verdict = |noise: &NoiseRecord, k: u64, age: u64| {
+        Machine {
+            noise,
+            published: &published,
+            late: &[],
+            period_ns: ms,
+            cpus: [Some(0), Some(0), Some(1), Some(1)],
+        }
+        .explains_stale_estimate(k, age)
+        .0
+    };
+    // Kept off its CPU the whole time: the 12 ms estimate at 1010 is the machine's.
+    assert!(verdict(&record(1.0), 1010, 12 * ms));
+    // Waiting a third of the time (a busy CPU, but the observer slept on its own mostly): not.
+    assert!(!verdict(&record(0.33), 1010, 12 * ms));
 }

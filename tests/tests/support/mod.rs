@@ -9,6 +9,8 @@
 // Each test file that includes this module uses a subset of it.
 #![allow(dead_code)]
 
+pub mod noise;
+
 use std::ffi::OsString;
 use std::fmt::Write as _;
 use std::fs;

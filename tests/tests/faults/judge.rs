@@ -1,0 +1,492 @@
+//! How the fault suite reads a run: bad rows, their clusters, the stalls inside them, the
+//! machine's evidence for a stall, and the recovery of |q̃_v|.
+//!
+//! The rule this module exists for (issue 15): **an excuse needs evidence.** A disturbance of
+//! the loop that nobody injected may be blamed on this shared VM only when the run's own noise
+//! record ([`support::noise`]) shows the machine withholding the CPU from the process that
+//! stalled, for most of the stall; and the harm an excused stall may do is bounded. Everything
+//! else fails the test. Every threshold here is the test's own constant, chosen from the paper
+//! scenario and measurements on this machine, not read from the code under test.
+
+use crate::support::flag;
+use crate::support::noise::{NoiseRecord, Withheld};
+use crate::support::{attitude_errors, TickRow};
+
+/// |q̃_v| the attitude error must return below and stay below.
+pub const QV_LIMIT: f64 = 1e-2;
+
+/// Bad rows closer than this belong to one cluster.
+pub const EPISODE_JOIN_TICKS: u64 = 200;
+
+/// Rows before this tick are the start-up transient (tick 0 has no estimate yet).
+pub const STARTUP_TICKS: u64 = 100;
+
+/// A stall of fewer bad rows in a row than this is a blip: one or two late samples, which this
+/// VM produces without any fault (a wake-up across vCPUs costs ~40 µs, a timer a few hundred
+/// µs late now and then, against a 500 µs deadline). Blips need no evidence but are counted
+/// ([`MAX_BLIP_ROWS`]). Three in a row is no longer a late sample: it is a process that was
+/// not there for 2 ms or more.
+pub const BLIP_TICKS: u64 = 3;
+
+/// Rows of blips a run may have, at most. Measured here: 0–12 in a 6 s realtime run on a quiet
+/// machine, up to ~30 beside a one-core CPU hog. A controller that dropped every 100th tick
+/// would leave 60.
+pub const MAX_BLIP_ROWS: usize = 45;
+
+/// The share of a stall the machine must have withheld from the stalled process (run-queue
+/// wait plus steal) for the stall to be the machine's. A process descheduled by the guest or
+/// the host for the whole stall accrues about all of it; a process that slept, blocked or
+/// spun inside the code accrues only the background rate of its CPU (10–50 % here, see the
+/// measured lines), so 75 % separates the two with room for the record's 5 ms sampling.
+pub const EVIDENCE_SHARE: f64 = 0.75;
+
+/// The worst |q̃_v| an excused stall may cause. The longest stalls this VM has produced
+/// unprompted are ~100 ms (a process unscheduled; seen in CI and here); a controller missing
+/// for 111 ticks (a SIGKILL and a 0.1 s restart) takes |q̃_v| to 0.52 in the paper scenario. A
+/// stall that does more harm than a killed controller is a fault to be found, not noise.
+pub const EXCUSED_PEAK_MAX: f64 = 0.6;
+
+/// The estimate age beyond which the controller drops the feedforward, ticks. The scenario's
+/// config sets it (`max_estimate_age_ticks = 20`, the paper config's value); an observer stall
+/// shows in the rows only once it exceeds this, so an observer stall's evidence is sought from
+/// this many ticks before its first degraded row.
+pub const ESTIMATE_AGE_TICKS: u64 = 20;
+
+/// A bad row: the fault shows in it.
+#[must_use]
+pub fn is_bad(r: &TickRow) -> bool {
+    controller_bad(r) || r.flags & flag::DEGRADED != 0
+}
+
+/// No torque this tick, or the plant did not have it in time: the controller (or the plant's
+/// wait for it) stalled.
+fn controller_bad(r: &TickRow) -> bool {
+    !r.has_torque() || r.flags & (flag::DEADLINE_MISSED | flag::TORQUE_HELD | flag::FAILSAFE) != 0
+}
+
+/// Consecutive bad rows (closer than [`EPISODE_JOIN_TICKS`]) after the start-up transient.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Cluster {
+    pub first: u64,
+    pub last: u64,
+    pub bad_rows: u64,
+}
+
+#[must_use]
+pub fn clusters(rows: &[TickRow]) -> Vec<Cluster> {
+    clusters_split_at(rows, None)
+}
+
+/// [`clusters`], but bad rows from tick `split` on never join a cluster that ended before it
+/// (a run of bad rows through the split stays one): a fault's own episode starts where the
+/// fault could start it, not at bad rows this VM's jitter left shortly before.
+#[must_use]
+pub fn clusters_split_at(rows: &[TickRow], split: Option<u64>) -> Vec<Cluster> {
+    let mut out: Vec<Cluster> = Vec::new();
+    for r in rows.iter().filter(|r| r.tick >= STARTUP_TICKS && is_bad(r)) {
+        // The cluster ended before the split, this row is past it, and good rows lie between.
+        let crosses =
+            |c: &Cluster| split.is_some_and(|s| c.last < s && s <= r.tick && c.last + 1 < r.tick);
+        match out.last_mut() {
+            Some(c) if r.tick <= c.last + EPISODE_JOIN_TICKS && !crosses(c) => {
+                c.last = r.tick;
+                c.bad_rows += 1;
+            }
+            _ => out.push(Cluster {
+                first: r.tick,
+                last: r.tick,
+                bad_rows: 1,
+            }),
+        }
+    }
+    out
+}
+
+/// The longest run of consecutive ticks in `ticks` (ascending).
+#[must_use]
+pub fn longest_run(ticks: &[u64]) -> u64 {
+    let (mut best, mut run) = (0, 0);
+    for (i, &k) in ticks.iter().enumerate() {
+        run = if i > 0 && ticks[i - 1] + 1 == k {
+            run + 1
+        } else {
+            1
+        };
+        best = best.max(run);
+    }
+    best
+}
+
+/// The bad ticks (ascending) at the start of a new plant run are jitter, not a process that
+/// failed to resync: blips only, at most [`BLIP_TICKS`] of them in all, and not tick 0 itself.
+#[must_use]
+pub fn resynced(bad: &[u64]) -> bool {
+    longest_run(bad) < BLIP_TICKS && bad.len() as u64 <= BLIP_TICKS && bad.first() != Some(&0)
+}
+
+/// Which process a stall of rows points at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StallKind {
+    /// Rows without a timely torque.
+    Controller,
+    /// Rows with a torque but no fresh estimate (the feedforward dropped).
+    Observer,
+}
+
+/// Consecutive bad rows of one kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stall {
+    pub kind: StallKind,
+    pub first: u64,
+    pub last: u64,
+}
+
+impl Stall {
+    #[must_use]
+    pub fn ticks(&self) -> u64 {
+        self.last - self.first + 1
+    }
+}
+
+/// The stalls of the rows `first..=last`: maximal runs of consecutive ticks that are bad the
+/// same way.
+#[must_use]
+pub fn stalls(rows: &[TickRow], first: u64, last: u64) -> Vec<Stall> {
+    let mut out: Vec<Stall> = Vec::new();
+    for r in rows.iter().filter(|r| (first..=last).contains(&r.tick)) {
+        let kind = if controller_bad(r) {
+            StallKind::Controller
+        } else if r.flags & flag::DEGRADED != 0 {
+            StallKind::Observer
+        } else {
+            continue;
+        };
+        match out.last_mut() {
+            Some(s) if s.kind == kind && s.last + 1 == r.tick => s.last = r.tick,
+            _ => out.push(Stall {
+                kind,
+                first: r.tick,
+                last: r.tick,
+            }),
+        }
+    }
+    out
+}
+
+/// What the run's records say the machine did: the noise record, placed on the plant's ticks
+/// by the States' publication times.
+pub struct Machine<'a> {
+    pub noise: &'a NoiseRecord,
+    /// (tick, `state_publish_ns`) of the judged plant run, ascending.
+    pub published: &'a [(u64, u64)],
+    /// (tick, `tick_lateness_ns`) of the judged plant run.
+    pub late: &'a [(u64, u64)],
+    pub period_ns: u64,
+    /// The CPU each role is pinned to (`runtime.<role>.core`), in the noise record's role order.
+    pub cpus: [Option<usize>; 4],
+}
+
+/// The verdict on one stall.
+#[derive(Debug, Clone, Copy)]
+pub struct Verdict {
+    pub stall: Stall,
+    /// The role judged and what the machine withheld from it.
+    pub role: &'static str,
+    pub withheld: Withheld,
+    /// The machine withheld at least [`EVIDENCE_SHARE`] of the stall.
+    pub machine: bool,
+}
+
+impl std::fmt::Display for Verdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:?} stall {}..={} ({} ticks): {} {} → {}",
+            self.stall.kind,
+            self.stall.first,
+            self.stall.last,
+            self.stall.ticks(),
+            self.role,
+            self.withheld,
+            if self.machine {
+                "the machine's"
+            } else {
+                "NOT the machine's"
+            }
+        )
+    }
+}
+
+impl Machine<'_> {
+    /// CLOCK_MONOTONIC time of tick `k`'s State: published, or extrapolated from the nearest
+    /// earlier publication by whole periods.
+    #[must_use]
+    pub fn time_of(&self, k: u64) -> Option<u64> {
+        let n = self.published.partition_point(|&(t, _)| t <= k);
+        if n == 0 {
+            let &(t, ns) = self.published.first()?;
+            return ns.checked_sub((t - k) * self.period_ns);
+        }
+        let (t, ns) = self.published[n - 1];
+        Some(ns + (k - t) * self.period_ns)
+    }
+
+    fn role_index(role: &str) -> usize {
+        crate::support::noise::ROLES
+            .iter()
+            .position(|r| *r == role)
+            .expect("a role of the noise record")
+    }
+
+    /// What the machine withheld from `role` between two CLOCK_MONOTONIC times.
+    #[must_use]
+    pub fn withheld(&self, role: &str, from_ns: u64, to_ns: u64) -> Withheld {
+        self.noise
+            .withheld(role, self.cpus[Self::role_index(role)], from_ns, to_ns)
+    }
+
+    /// Whether the machine explains `stall`.
+    ///
+    /// * A controller stall of n ticks (no timely torque): the controller — or the plant, which
+    ///   waits for the torque on the same CPU — was withheld [`EVIDENCE_SHARE`]·n periods
+    ///   within the stall (from two periods before it, when the missing torque was due).
+    /// * An observer stall of n ticks: the observer was withheld that share of
+    ///   n + [`ESTIMATE_AGE_TICKS`] periods (an estimate shows as late only once older than
+    ///   that, so the observer had published nothing for that long), within
+    ///   [`ESTIMATE_AGE_TICKS`] + 10 ticks before the first degraded row to the last.
+    #[must_use]
+    pub fn judge(&self, stall: Stall) -> Verdict {
+        // An observer stall shows only once the estimate is older than ESTIMATE_AGE_TICKS:
+        // n degraded rows are an observer that published nothing for n + that many periods.
+        let stalled_ticks = match stall.kind {
+            StallKind::Controller => stall.ticks(),
+            StallKind::Observer => stall.ticks() + ESTIMATE_AGE_TICKS,
+        };
+        let need_ns = (EVIDENCE_SHARE * (stalled_ticks * self.period_ns) as f64) as u64;
+        let (Some(t_first), Some(t_last)) = (self.time_of(stall.first), self.time_of(stall.last))
+        else {
+            return Verdict {
+                stall,
+                role: "none",
+                withheld: Withheld::Unknown,
+                machine: false,
+            };
+        };
+        let candidates: &[&'static str] = match stall.kind {
+            StallKind::Controller => &["controller", "plant"],
+            StallKind::Observer => &["observer"],
+        };
+        let lead = match stall.kind {
+            StallKind::Controller => 2,
+            StallKind::Observer => ESTIMATE_AGE_TICKS + 10,
+        };
+        let from = t_first.saturating_sub(lead * self.period_ns);
+        let to = t_last + self.period_ns;
+        // The machine's if it withheld enough from any candidate; otherwise the candidate it
+        // withheld the most from, to be printed.
+        let verdicts = candidates.iter().map(|&role| {
+            let withheld = self.withheld(role, from, to);
+            Verdict {
+                stall,
+                role,
+                withheld,
+                machine: matches!(withheld, Withheld::Ns { .. }) && withheld.total_ns() >= need_ns,
+            }
+        });
+        verdicts
+            .max_by_key(|v| (v.machine, v.withheld.total_ns()))
+            .expect("at least one candidate")
+    }
+
+    /// The verdicts on every stall of `c` that is not a blip. An observer stall that follows a
+    /// controller stall within [`ESTIMATE_AGE_TICKS`] + 5 ticks is its consequence (the observer
+    /// had no torque to propagate, so its estimate is too old once the torque is back) and
+    /// takes its verdict.
+    #[must_use]
+    pub fn judge_cluster(&self, rows: &[TickRow], c: &Cluster) -> Vec<Verdict> {
+        let mut out: Vec<Verdict> = Vec::new();
+        let mut last_controller: Option<Verdict> = None;
+        for s in stalls(rows, c.first, c.last) {
+            let follows = last_controller.filter(|v| {
+                s.kind == StallKind::Observer && s.first <= v.stall.last + ESTIMATE_AGE_TICKS + 5
+            });
+            if s.ticks() < BLIP_TICKS && follows.is_none() {
+                continue;
+            }
+            let v = match follows {
+                Some(cause) => Verdict { stall: s, ..cause },
+                None => self.judge(s),
+            };
+            if s.kind == StallKind::Controller {
+                last_controller = Some(v);
+            }
+            out.push(v);
+        }
+        out
+    }
+
+    /// The cluster is the machine's: every stall in it that is not a blip is.
+    #[must_use]
+    pub fn explains(&self, rows: &[TickRow], c: &Cluster) -> bool {
+        self.judge_cluster(rows, c).iter().all(|v| v.machine)
+    }
+
+    /// Whether the machine explains a plant wake-up `lateness_ns` late at tick `k`: the plant
+    /// (asleep until its tick, so accruing no wait before it was due) was withheld
+    /// [`EVIDENCE_SHARE`] of the lateness between the scheduled and the actual wake-up.
+    #[must_use]
+    pub fn explains_plant_lateness(&self, k: u64, lateness_ns: u64) -> (bool, Withheld) {
+        let Some(woke) = self.time_of(k) else {
+            return (false, Withheld::Unknown);
+        };
+        let due = woke.saturating_sub(lateness_ns);
+        let w = self.withheld("plant", due, woke);
+        let need = (EVIDENCE_SHARE * lateness_ns as f64) as u64;
+        (matches!(w, Withheld::Ns { .. }) && w.total_ns() >= need, w)
+    }
+}
+
+/// An estimate older than this when the controller used it is stale. Estimate(k) is
+/// published about a period before State(k) (the observer works on Torque(k−1) while the plant
+/// integrates), so its age is ~1 ms on a quiet machine; 5 ms is five periods. A stale estimate
+/// is not a bad row (the controller keeps the feedforward up to `max_estimate_age_ticks`), but
+/// during a disturbance pulse it lags the truth, and an observer kept off its CPU for 10–20 ms
+/// at a time (seen here beside a CPU hog) takes |q̃_v| over the limit with no bad row at all.
+pub const STALE_ESTIMATE_NS: u64 = 5_000_000;
+
+/// Runs of consecutive ticks whose estimate was stale (from `timing.csv`'s `estimate_age_ns`,
+/// (tick, ns) ascending), each with its worst (tick, age).
+#[must_use]
+pub fn stale_estimates(ages: &[(u64, u64)]) -> Vec<(Cluster, (u64, u64))> {
+    let mut out: Vec<(Cluster, (u64, u64))> = Vec::new();
+    for &(k, age) in ages
+        .iter()
+        .filter(|(k, a)| *k >= STARTUP_TICKS && *a > STALE_ESTIMATE_NS)
+    {
+        match out.last_mut() {
+            Some((c, worst)) if c.last + 1 == k => {
+                c.last = k;
+                c.bad_rows += 1;
+                if age > worst.1 {
+                    *worst = (k, age);
+                }
+            }
+            _ => out.push((
+                Cluster {
+                    first: k,
+                    last: k,
+                    bad_rows: 1,
+                },
+                (k, age),
+            )),
+        }
+    }
+    out
+}
+
+/// Whether `cause` may have caused an excursion of |q̃_v| that began at tick `first`, after the
+/// loop had settled at `settle`: it began after the settling, at the latest 5 ticks after the
+/// excursion did, and the excursion began during it or within 50 ticks of its end.
+#[must_use]
+pub fn may_cause(cause: &Cluster, settle: u64, first: u64) -> bool {
+    cause.first >= settle && cause.first <= first + 5 && first <= cause.last + 50
+}
+
+impl Machine<'_> {
+    /// Whether the machine explains the estimate `age_ns` old that the controller used at tick
+    /// `k`: the observer was withheld [`EVIDENCE_SHARE`] of its lag beyond one period, within
+    /// the age before State(k).
+    #[must_use]
+    pub fn explains_stale_estimate(&self, k: u64, age_ns: u64) -> (bool, Withheld) {
+        let Some(t) = self.time_of(k) else {
+            return (false, Withheld::Unknown);
+        };
+        let w = self.withheld("observer", t.saturating_sub(age_ns), t);
+        let lag = age_ns.saturating_sub(self.period_ns);
+        let need = (EVIDENCE_SHARE * lag as f64) as u64;
+        (matches!(w, Withheld::Ns { .. }) && w.total_ns() >= need, w)
+    }
+}
+
+/// An excursion of |q̃_v| above [`QV_LIMIT`] after the recovery, with the machine-explained
+/// cluster that caused it.
+#[derive(Debug, Clone, Copy)]
+pub struct Excursion {
+    pub first: u64,
+    pub last: u64,
+    pub peak: f64,
+    pub cause: Cluster,
+}
+
+/// The recovery: the first tick s ≥ `fresh` with |q̃_v| < [`QV_LIMIT`] (rows without a torque
+/// included, their q̃ from the interpolated q_d: [`attitude_errors`]) from which it stays below
+/// until the end of the run — except for excursions that `excuse(s, first, last)` attributes to
+/// a stall of the machine (it returns the stall) whose harm is bounded: a peak of at most
+/// [`EXCUSED_PEAK_MAX`], and back below the limit within `recovery_bound` ticks of the
+/// stall's end. Those are returned, to be printed. Any other excursion moves the recovery past
+/// it.
+#[must_use]
+pub fn recovery(
+    rows: &[TickRow],
+    fresh: u64,
+    excuse: &dyn Fn(u64, u64, u64) -> Option<Cluster>,
+    recovery_bound: u64,
+) -> (Option<u64>, Vec<Excursion>) {
+    let qv = attitude_errors(rows);
+    let below = |e: f64| e < QV_LIMIT;
+    let mut settle: Option<u64> = None;
+    let mut excused: Vec<Excursion> = Vec::new();
+    let mut i = rows
+        .iter()
+        .position(|r| r.tick >= fresh)
+        .unwrap_or(rows.len());
+    while i < rows.len() {
+        if below(qv[i]) {
+            settle.get_or_insert(rows[i].tick);
+            i += 1;
+            continue;
+        }
+        let start = i;
+        let mut peak = 0.0_f64;
+        while i < rows.len() && !below(qv[i]) {
+            peak = peak.max(if qv[i].is_nan() { f64::INFINITY } else { qv[i] });
+            i += 1;
+        }
+        let (first, last) = (rows[start].tick, rows[i - 1].tick);
+        let ended = i < rows.len();
+        let cause = settle
+            .and_then(|s| excuse(s, first, last))
+            .filter(|c| peak <= EXCUSED_PEAK_MAX && ended && last <= c.last + recovery_bound);
+        match cause {
+            Some(cause) => excused.push(Excursion {
+                first,
+                last,
+                peak,
+                cause,
+            }),
+            None => {
+                settle = None;
+                excused.clear();
+            }
+        }
+    }
+    (settle, excused)
+}
+
+/// One episode of `summary.json`'s `faults.<role>.episodes`.
+#[derive(Debug, Clone, Copy)]
+pub struct Episode {
+    pub lost: u64,
+    pub recovered: Option<u64>,
+}
+
+/// Whether the bad rows of `c` are the monitor's episode `e`: lost at the first bad row or,
+/// when the data cannot tell (the observer while the controller is gone too: no torque says
+/// whether the feedforward is there), when the monitor's liveness reading (every 100 ms) finds
+/// the node dead, up to ~150 ticks later; recovered, if at all, by the row after the last.
+#[must_use]
+pub fn explains(c: &Cluster, e: &Episode) -> bool {
+    e.lost + 50 >= c.first
+        && e.lost <= c.first + 150
+        && e.recovered.is_none_or(|k| k > e.lost && k <= c.last + 51)
+}
