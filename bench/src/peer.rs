@@ -110,7 +110,9 @@ pub fn run(args: &PeerArgs) -> Result<()> {
     let mut config = Config::default();
     config.scenario.period_s = args.period_s;
     config.scenario.horizon_s = args.period_s * args.ticks.max(1) as f64;
-    if config.runtime.spin_margin_us as f64 * 1e-6 >= args.period_s {
+    // Divided, as validate() does: 100 * 1e-6 rounds below 1e-4 and would let an equal margin
+    // through here, for validate() to refuse.
+    if config.runtime.spin_margin_us as f64 / 1e6 >= args.period_s {
         config.runtime.spin_margin_us = (args.period_s * 0.5e6) as u64;
     }
     config.validate()?;
