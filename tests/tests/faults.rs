@@ -364,7 +364,12 @@ fn launch(run: &mut Run, config: &Path, faults: &[String]) -> (PathBuf, NoiseRec
     let what = format!("launch.sh {faults:?} (1: a process failed or a torque bound was violated)");
     let sampler = NoiseSampler::start(run.path("launch").join("pids"));
     let out = run.launch(config, extra, RUN_TIMEOUT, &what);
-    (out, sampler.stop())
+    let noise = sampler.stop();
+    // Kept with the run directory when the test fails.
+    if let Err(e) = noise.write_csv(&out.join("noise.csv")) {
+        eprintln!("note: cannot write noise.csv: {e}");
+    }
+    (out, noise)
 }
 
 /// The start of every test that runs a loop: the machine to itself (no other test of this kind,
@@ -1481,6 +1486,7 @@ fn a_stall_is_the_machines_only_when_the_noise_record_shows_it() {
                     procs: [0, 1, 2, 3].map(|r| {
                         Some(ProcSample {
                             pid: pid_of(r, t),
+                            run_ns: 0,
                             wait_ns: wait(r, t),
                         })
                     }),
@@ -1562,10 +1568,10 @@ fn a_stall_is_the_machines_only_when_the_noise_record_shows_it() {
 /// "no wait" or "no steal".
 #[test]
 fn noise_record_parsers_read_proc_and_refuse_garbage() {
-    use support::noise::{parse_schedstat_wait, parse_steal_ns};
-    assert_eq!(parse_schedstat_wait("123 456 7\n"), Some(456));
-    assert_eq!(parse_schedstat_wait("123 x 7"), None);
-    assert_eq!(parse_schedstat_wait(""), None);
+    use support::noise::{parse_schedstat, parse_steal_ns};
+    assert_eq!(parse_schedstat("123 456 7\n"), Some((123, 456)));
+    assert_eq!(parse_schedstat("123 x 7"), None);
+    assert_eq!(parse_schedstat(""), None);
     let stat =
         "cpu  1 2 3 4 5 6 7 8 0 0\ncpu0 1 0 1 4 0 0 0 3 0 0\ncpu1 1 0 1 4 0 0 0 5 0 0\nintr 9\n";
     assert_eq!(
@@ -1613,6 +1619,7 @@ fn a_stale_estimate_is_the_machines_only_when_the_observer_was_withheld() {
                     procs: [0, 1, 2, 3].map(|r| {
                         Some(ProcSample {
                             pid: r + 100,
+                            run_ns: 0,
                             wait_ns: if r == 2 { wait } else { 0 },
                         })
                     }),
@@ -1635,4 +1642,56 @@ fn a_stale_estimate_is_the_machines_only_when_the_observer_was_withheld() {
     assert!(verdict(&record(1.0), 1010, 12 * ms));
     // Waiting a third of the time (a busy CPU, but the observer slept on its own mostly): not.
     assert!(!verdict(&record(0.33), 1010, 12 * ms));
+}
+
+/// A CPU that froze: the observer's 100-tick stall with no wait and no steal is the machine's
+/// when the monitor, pinned beside it, stopped running too — and not when the monitor went on
+/// as usual (an observer stalled in its own code).
+#[test]
+fn a_frozen_cpu_is_shown_by_the_processes_beside_the_stalled_one() {
+    use support::noise::{ProcSample, Sample};
+    let ms = 1_000_000u64;
+    let published: Vec<(u64, u64)> = (0..3000).map(|k| (k, 1_000 * ms + k * ms)).collect();
+    // The monitor (role 3) runs 3 % of the time; with `frozen`, not at all from 2.47 to 2.60 s.
+    let record = |frozen: bool| NoiseRecord {
+        samples: (0..900)
+            .map(|i| {
+                let t = 995 * ms + i * 5 * ms;
+                let stopped = if frozen {
+                    t.clamp(2_470 * ms, 2_600 * ms) - 2_470 * ms
+                } else {
+                    0
+                };
+                let monitor_run = ((t - stopped) as f64 * 0.03) as u64;
+                Sample {
+                    mono_ns: t,
+                    steal_ns: vec![0, 0],
+                    procs: [0, 1, 2, 3].map(|r| {
+                        Some(ProcSample {
+                            pid: r + 100,
+                            run_ns: if r == 3 { monitor_run } else { 0 },
+                            wait_ns: 0,
+                        })
+                    }),
+                }
+            })
+            .collect(),
+    };
+    let rows: Vec<TickRow> = (0..3000)
+        .map(|k| synthetic_row(k, 1e-3, (1500..1600).contains(&k)))
+        .collect();
+    let found = clusters(&rows);
+    assert_eq!(found.len(), 1, "{found:?}");
+    let explained = |noise: &NoiseRecord| {
+        Machine {
+            noise,
+            published: &published,
+            late: &[],
+            period_ns: ms,
+            cpus: [Some(0), Some(0), Some(1), Some(1)],
+        }
+        .explains(&rows, &found[0])
+    };
+    assert!(explained(&record(true)));
+    assert!(!explained(&record(false)));
 }

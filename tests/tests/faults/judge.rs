@@ -46,6 +46,17 @@ pub const EVIDENCE_SHARE: f64 = 0.75;
 /// stall that does more harm than a killed controller is a fault to be found, not noise.
 pub const EXCUSED_PEAK_MAX: f64 = 0.6;
 
+/// A CPU froze, when a witness — another role pinned to it — ran less than this share of its
+/// usual CPU time over a window of at least [`FROZEN_WINDOW_NS`]. A vCPU the host stopped
+/// while it was idle (waiting for a timer) shows no steal, and its sleeping tasks no wait;
+/// but then nothing on it runs, the monitor's 2 ms drain timer included (it uses ~3 % of a
+/// core), while a process stalled in its own code leaves its CPU-mates running as usual.
+pub const FROZEN_SHARE: f64 = 0.2;
+
+/// The shortest window over which a witness's CPU time says anything: the monitor wakes every
+/// 2 ms and the record is sampled every 5 ms, so below this a normal witness can read as idle.
+pub const FROZEN_WINDOW_NS: u64 = 50_000_000;
+
 /// The estimate age beyond which the controller drops the feedforward, ticks. The scenario's
 /// config sets it (`max_estimate_age_ticks = 20`, the paper config's value); an observer stall
 /// shows in the rows only once it exceeds this, so an observer stall's evidence is sought from
@@ -193,7 +204,13 @@ pub struct Verdict {
     /// The role judged and what the machine withheld from it.
     pub role: &'static str,
     pub withheld: Withheld,
-    /// The machine withheld at least [`EVIDENCE_SHARE`] of the stall.
+    /// The CPU time the role's process used in the window, ns: a stalled process that used
+    /// most of it was busy in its own code.
+    pub run_ns: Option<u64>,
+    /// The CPU the role is pinned to froze (its witnesses ran < [`FROZEN_SHARE`] of their
+    /// usual time), with the witness that shows it.
+    pub frozen: Option<&'static str>,
+    /// The machine withheld at least [`EVIDENCE_SHARE`] of the stall, or froze its CPU.
     pub machine: bool,
 }
 
@@ -201,13 +218,18 @@ impl std::fmt::Display for Verdict {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{:?} stall {}..={} ({} ticks): {} {} → {}",
+            "{:?} stall {}..={} ({} ticks): {} {}, ran {}{} → {}",
             self.stall.kind,
             self.stall.first,
             self.stall.last,
             self.stall.ticks(),
             self.role,
             self.withheld,
+            self.run_ns
+                .map_or("?".to_string(), |ns| format!("{:.1} ms", ns as f64 * 1e-6)),
+            self.frozen.map_or(String::new(), |w| format!(
+                ", its CPU froze (the {w} stopped too)"
+            )),
             if self.machine {
                 "the machine's"
             } else {
@@ -245,6 +267,32 @@ impl Machine<'_> {
             .withheld(role, self.cpus[Self::role_index(role)], from_ns, to_ns)
     }
 
+    /// A role pinned to the same CPU as `role` that shows the CPU froze over the window (it
+    /// ran less than [`FROZEN_SHARE`] of its usual share), if any. Windows shorter than
+    /// [`FROZEN_WINDOW_NS`] and unpinned roles have no witness.
+    #[must_use]
+    pub fn frozen_witness(&self, role: &str, from_ns: u64, to_ns: u64) -> Option<&'static str> {
+        let cpu = self.cpus[Self::role_index(role)]?;
+        if to_ns.saturating_sub(from_ns) < FROZEN_WINDOW_NS {
+            return None;
+        }
+        crate::support::noise::ROLES
+            .iter()
+            .enumerate()
+            .filter(|&(i, w)| *w != role && self.cpus[i] == Some(cpu))
+            .find(|&(_, w)| {
+                let (Some(share), Some(ran)) = (
+                    self.noise.run_share(w),
+                    self.noise.run_ns(w, from_ns, to_ns),
+                ) else {
+                    return false;
+                };
+                // A witness that barely runs anyway says nothing.
+                share >= 0.005 && (ran as f64) < FROZEN_SHARE * share * (to_ns - from_ns) as f64
+            })
+            .map(|(_, w)| *w)
+    }
+
     /// Whether the machine explains `stall`.
     ///
     /// * A controller stall of n ticks (no timely torque): the controller — or the plant, which
@@ -254,6 +302,7 @@ impl Machine<'_> {
     ///   n + [`ESTIMATE_AGE_TICKS`] periods (an estimate shows as late only once older than
     ///   that, so the observer had published nothing for that long), within
     ///   [`ESTIMATE_AGE_TICKS`] + 10 ticks before the first degraded row to the last.
+    /// * Either way, also when the role's CPU froze ([`Machine::frozen_witness`]).
     #[must_use]
     pub fn judge(&self, stall: Stall) -> Verdict {
         // An observer stall shows only once the estimate is older than ESTIMATE_AGE_TICKS:
@@ -269,6 +318,8 @@ impl Machine<'_> {
                 stall,
                 role: "none",
                 withheld: Withheld::Unknown,
+                run_ns: None,
+                frozen: None,
                 machine: false,
             };
         };
@@ -286,11 +337,16 @@ impl Machine<'_> {
         // withheld the most from, to be printed.
         let verdicts = candidates.iter().map(|&role| {
             let withheld = self.withheld(role, from, to);
+            let frozen = self.frozen_witness(role, from, to);
             Verdict {
                 stall,
                 role,
                 withheld,
-                machine: matches!(withheld, Withheld::Ns { .. }) && withheld.total_ns() >= need_ns,
+                run_ns: self.noise.run_ns(role, from, to),
+                frozen,
+                machine: (matches!(withheld, Withheld::Ns { .. })
+                    && withheld.total_ns() >= need_ns)
+                    || frozen.is_some(),
             }
         });
         verdicts
@@ -342,7 +398,11 @@ impl Machine<'_> {
         let due = woke.saturating_sub(lateness_ns);
         let w = self.withheld("plant", due, woke);
         let need = (EVIDENCE_SHARE * lateness_ns as f64) as u64;
-        (matches!(w, Withheld::Ns { .. }) && w.total_ns() >= need, w)
+        let frozen = self.frozen_witness("plant", due, woke).is_some();
+        (
+            (matches!(w, Withheld::Ns { .. }) && w.total_ns() >= need) || frozen,
+            w,
+        )
     }
 }
 
@@ -401,10 +461,15 @@ impl Machine<'_> {
         let Some(t) = self.time_of(k) else {
             return (false, Withheld::Unknown);
         };
-        let w = self.withheld("observer", t.saturating_sub(age_ns), t);
+        let from = t.saturating_sub(age_ns);
+        let w = self.withheld("observer", from, t);
         let lag = age_ns.saturating_sub(self.period_ns);
         let need = (EVIDENCE_SHARE * lag as f64) as u64;
-        (matches!(w, Withheld::Ns { .. }) && w.total_ns() >= need, w)
+        let frozen = self.frozen_witness("observer", from, t).is_some();
+        (
+            (matches!(w, Withheld::Ns { .. }) && w.total_ns() >= need) || frozen,
+            w,
+        )
     }
 }
 

@@ -35,6 +35,9 @@ pub const ROLES: [&str; 4] = ["plant", "controller", "observer", "monitor"];
 pub struct ProcSample {
     /// Its pid (a restart changes it).
     pub pid: i32,
+    /// CPU time so far, ns (`/proc/<pid>/schedstat` field 1): not evidence of anything, but
+    /// it tells a stalled process that spun in its own code from one that slept.
+    pub run_ns: u64,
     /// Run-queue wait so far, ns (`/proc/<pid>/schedstat` field 2).
     pub wait_ns: u64,
 }
@@ -132,6 +135,69 @@ impl NoiseRecord {
         }
     }
 
+    /// CPU time `role`'s process used between two CLOCK_MONOTONIC times, ns (None when the
+    /// record cannot say or the process changed).
+    #[must_use]
+    pub fn run_ns(&self, role: &str, from_ns: u64, to_ns: u64) -> Option<u64> {
+        let r = ROLES.iter().position(|x| *x == role)?;
+        let s = &self.samples;
+        let a = s.partition_point(|x| x.mono_ns <= from_ns);
+        let b = s.partition_point(|x| x.mono_ns < to_ns);
+        if a == 0 || b >= s.len() {
+            return None;
+        }
+        let (p, q) = (s[a - 1].procs[r]?, s[b].procs[r]?);
+        (p.pid == q.pid).then(|| q.run_ns.saturating_sub(p.run_ns))
+    }
+
+    /// The share of the whole record `role`'s processes spent on a CPU (run time over
+    /// elapsed time, summed over the pids it had).
+    #[must_use]
+    pub fn run_share(&self, role: &str) -> Option<f64> {
+        let r = ROLES.iter().position(|x| *x == role)?;
+        let (mut run, mut elapsed) = (0u64, 0u64);
+        for w in self.samples.windows(2) {
+            if let (Some(a), Some(b)) = (w[0].procs[r], w[1].procs[r]) {
+                if a.pid == b.pid {
+                    run += b.run_ns.saturating_sub(a.run_ns);
+                    elapsed += w[1].mono_ns - w[0].mono_ns;
+                }
+            }
+        }
+        (elapsed > 0).then(|| run as f64 / elapsed as f64)
+    }
+
+    /// Writes the record as CSV (`mono_ns,steal_ns…,<role>_pid,<role>_run_ns,<role>_wait_ns…`)
+    /// into `path`, for the post-mortem of a failed test.
+    pub fn write_csv(&self, path: &Path) -> std::io::Result<()> {
+        use std::fmt::Write as _;
+        let cpus = self.samples.first().map_or(0, |s| s.steal_ns.len());
+        let mut out = String::from("mono_ns");
+        for c in 0..cpus {
+            let _ = write!(out, ",steal{c}_ns");
+        }
+        for r in ROLES {
+            let _ = write!(out, ",{r}_pid,{r}_run_ns,{r}_wait_ns");
+        }
+        out.push('\n');
+        for s in &self.samples {
+            let _ = write!(out, "{}", s.mono_ns);
+            for v in &s.steal_ns {
+                let _ = write!(out, ",{v}");
+            }
+            for p in &s.procs {
+                match p {
+                    Some(p) => {
+                        let _ = write!(out, ",{},{},{}", p.pid, p.run_ns, p.wait_ns);
+                    }
+                    None => out.push_str(",,,"),
+                }
+            }
+            out.push('\n');
+        }
+        fs::write(path, out)
+    }
+
     /// Total steal of every CPU over the record, ns.
     #[must_use]
     pub fn steal_total_ns(&self) -> Vec<u64> {
@@ -206,11 +272,12 @@ fn sample(pid_dir: &Path) -> Sample {
             .ok()?;
         // A process that exited between the two reads is simply absent from this sample.
         let text = fs::read_to_string(format!("/proc/{pid}/schedstat")).ok()?;
+        let (run_ns, wait_ns) = parse_schedstat(&text)
+            .unwrap_or_else(|| panic!("/proc/{pid}/schedstat is not `run wait slices`: {text:?}"));
         Some(ProcSample {
             pid,
-            wait_ns: parse_schedstat_wait(&text).unwrap_or_else(|| {
-                panic!("/proc/{pid}/schedstat is not `run wait slices`: {text:?}")
-            }),
+            run_ns,
+            wait_ns,
         })
     });
     let stat = fs::read_to_string("/proc/stat").expect("/proc/stat is readable");
@@ -223,12 +290,12 @@ fn sample(pid_dir: &Path) -> Sample {
     }
 }
 
-/// Field 2 of `/proc/<pid>/schedstat` (`run_ns wait_ns timeslices`).
+/// Fields 1 and 2 of `/proc/<pid>/schedstat` (`run_ns wait_ns timeslices`).
 #[must_use]
-pub fn parse_schedstat_wait(text: &str) -> Option<u64> {
+pub fn parse_schedstat(text: &str) -> Option<(u64, u64)> {
     let f: Vec<&str> = text.split_whitespace().collect();
     (f.len() == 3).then_some(())?;
-    f[1].parse().ok()
+    Some((f[0].parse().ok()?, f[1].parse().ok()?))
 }
 
 /// The steal column of every `cpuN` line of `/proc/stat`, ns. None when a line is short or not
