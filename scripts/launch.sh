@@ -12,8 +12,10 @@
 # With no arguments: the paper scenario (config/paper.toml) in realtime at 1 kHz into a fresh
 # run directory runs/<date>-<mode>. Waits for the plant to finish the horizon and the monitor to
 # write its outputs, stops the rest, removes the run's iceoryx2 files, prints the monitor's
-# summary. Exit status: 0 on success; 1 when a process failed or a torque bound was violated;
-# 2 on bad usage; 130 on Ctrl-C (everything is stopped and cleaned up first).
+# summary. Exit status: 0 on success; 1 when a process failed, no summary was written or a torque
+# bound was violated; 2 on bad usage; 130 on Ctrl-C or SIGINT, 143 on SIGTERM, 129 on SIGHUP
+# (everything is stopped and cleaned up first). Killed outright (SIGKILL), it leaves a guardian
+# that stops the process set and removes the run's shared memory.
 set -uo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -31,7 +33,7 @@ restart_delay=0.1
 max_restarts=5
 faults=()
 
-usage() { sed -n '2,16p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,18p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch: error: $*" >&2; exit 2; }
 
 while [ $# -gt 0 ]; do
@@ -97,12 +99,20 @@ rm -f "$out/.stopping" "$out"/.restart-* "$out/faults.log" "$out"/pids/*.pid
 supervise() { # name args...
   local name=$1; shift
   local n=0 p rc
+  # Ctrl-C (or a SIGTERM or SIGHUP) may reach the whole process group: the role stops on it by
+  # itself, and its supervisor must live on to reap it and report its status (a dead
+  # supervisor orphans its role). A caught signal, unlike an ignored one, is not inherited by
+  # the role; it cuts `wait` short, hence the loop.
+  trap : INT TERM HUP
   while :; do
     "$bin_dir/$name" "$@" >>"$out/logs/$name.log" 2>&1 &
     p=$!
     echo "$p" >"$out/pids/$name.pid"
     # (stderr: bash would report "Killed" itself; the status line below says it)
-    wait "$p" 2>/dev/null; rc=$?
+    while :; do
+      wait "$p" 2>/dev/null; rc=$?
+      alive "$p" || break
+    done
     [ -f "$out/.stopping" ] && exit "$rc"
     if [ -f "$out/.restart-$name" ]; then
       rm -f "$out/.restart-$name"
@@ -115,6 +125,7 @@ supervise() { # name args...
     echo "launch: $name exited with status $rc; restart $n of $max_restarts in ${restart_delay}s" >&2
     echo "$(date +%s.%N) restart $name status=$rc" >>"$out/faults.log"
     sleep "$restart_delay"
+    [ -f "$out/.stopping" ] && exit "$rc"
   done
 }
 
@@ -127,20 +138,32 @@ start() { # name args...
 
 role_pid() { cat "$out/pids/$1.pid" 2>/dev/null; }
 alive() { kill -0 "$1" 2>/dev/null; }
+# Exists and is not a zombie: an orphaned role's zombie may never be reaped on a machine whose
+# init does not reap, and an exited supervisor is one until this shell reaps it.
+running() { # pid
+  local s
+  { read -r s <"/proc/$1/stat"; } 2>/dev/null || return 1
+  s=${s##*) }
+  [ "${s%% *}" != Z ]
+}
 
-stop_all() { # SIGTERM every role, then SIGKILL whatever is left after 3 s
+# SIGTERM every role, then SIGKILL whatever is left after 3 s, roles and their supervisors
+# (which end by themselves once their role has, .stopping being there). No `wait`: a bare one
+# would also wait for the guardian, which ends only when this shell does, and bash 5.2 inside
+# a trap handler can wait forever for a supervisor it has already reaped; the exit reaps them.
+stop_all() {
   touch "$out/.stopping"
-  local name p
-  for name in "${!sup[@]}"; do p=$(role_pid "$name"); [ -n "$p" ] && alive "$p" && kill -TERM "$p" 2>/dev/null; done
+  local name p any
+  for name in "${!sup[@]}"; do p=$(role_pid "$name"); [ -n "$p" ] && running "$p" && kill -TERM "$p" 2>/dev/null; done
   for _ in $(seq 30); do
-    local any=0
-    for name in "${!sup[@]}"; do p=$(role_pid "$name"); [ -n "$p" ] && alive "$p" && any=1; done
+    any=0
+    for name in "${!sup[@]}"; do p=$(role_pid "$name"); [ -n "$p" ] && running "$p" && any=1; done
+    for p in "${sup[@]}"; do running "$p" && any=1; done
     [ $any = 0 ] && break
     sleep 0.1
   done
-  for name in "${!sup[@]}"; do p=$(role_pid "$name"); [ -n "$p" ] && alive "$p" && kill -KILL "$p" 2>/dev/null; done
-  for p in "${sup[@]}"; do kill "$p" 2>/dev/null; done
-  wait 2>/dev/null
+  for name in "${!sup[@]}"; do p=$(role_pid "$name"); [ -n "$p" ] && running "$p" && kill -KILL "$p" 2>/dev/null; done
+  for p in "${sup[@]}"; do running "$p" && kill -KILL "$p" 2>/dev/null; done
 }
 
 cleanup() { "$bin_dir/adrc-shm" clean --prefix "$prefix" >/dev/null 2>&1 || true; }
@@ -199,11 +222,55 @@ inject() { # spec
   if [ "$action" = freeze ]; then sleep "$dur"; kill -CONT "$p"; fi
 }
 
-interrupted() {
-  echo "launch: interrupted, stopping the process set" >&2
-  stop_all; cleanup; exit 130
+# The log tailer and the fault injectors (started below; empty until then).
+tailer=""
+injectors=()
+stop_helpers() { # (no `wait`, as in stop_all)
+  local p
+  for p in "${injectors[@]+"${injectors[@]}"}" $tailer; do
+    pkill -P "$p" 2>/dev/null; kill "$p" 2>/dev/null
+  done
+  tailer=""; injectors=()
 }
-trap interrupted INT TERM
+
+interrupted() { # exit status
+  trap '' INT TERM HUP
+  echo "launch: interrupted, stopping the process set" >&2
+  stop_helpers; stop_all; cleanup; rm -f "$out/.stopping"; exit "$1"
+}
+trap 'interrupted 130' INT
+trap 'interrupted 143' TERM
+trap 'interrupted 129' HUP
+
+# The guardian: a coprocess reading a pipe whose only writer is this shell (bash keeps a
+# coprocess's descriptors out of every other child). Whenever this shell ends, SIGKILL
+# included, its read returns: after a normal end or a handled signal it reads "done" (the EXIT
+# trap) and leaves; at end-of-file the shell died without cleaning up, and it stops the process
+# set as stop_all does and removes the run's shared memory.
+guardian() {
+  trap '' INT TERM HUP
+  local line="" name p any
+  read -r line
+  [ "$line" = done ] && exit 0
+  echo "launch: the launcher died; stopping its process set" >&2
+  touch "$out/.stopping"
+  for name in monitor observer controller plant; do p=$(role_pid "$name"); [ -n "$p" ] && running "$p" && kill -TERM "$p" 2>/dev/null; done
+  for _ in $(seq 30); do
+    any=0
+    for name in monitor observer controller plant; do p=$(role_pid "$name"); [ -n "$p" ] && running "$p" && any=1; done
+    [ $any = 0 ] && break
+    sleep 0.1
+  done
+  for name in monitor observer controller plant; do p=$(role_pid "$name"); [ -n "$p" ] && running "$p" && kill -KILL "$p" 2>/dev/null; done
+  sleep 0.1
+  cleanup
+  rm -f "$out/.stopping"
+}
+coproc GUARD { guardian >&2; }
+# Written by this shell itself (a subshell has no coprocess descriptors), on its way out: a
+# guardian that is gone already must not turn the exit status into SIGPIPE's.
+release_guardian() { trap '' PIPE; { echo done >&"${GUARD[1]}"; } 2>/dev/null; }
+trap release_guardian EXIT
 
 monitor_args=(--out "$out")
 [ "$figures" = 0 ] && monitor_args+=(--no-figures)
@@ -218,13 +285,13 @@ sleep 0.2   # let the subscribers connect; the plant also waits for them (startu
 started_before=$(grep -c '^plant: epoch ' "$out/logs/plant.log" 2>/dev/null)
 start plant "${common[@]}"
 
-injectors=()
 if [ ${#faults[@]} -gt 0 ] && wait_tick0 "${started_before:-0}"; then
   for f in "${faults[@]}"; do inject "$f" & injectors+=($!); done
 fi
 
-# The monitor's status lines, live (its log survives restarts: each run appends).
-(tail -n +1 -F "$out/logs/monitor.log" 2>/dev/null | grep --line-buffered '^monitor: ' >&2) &
+# The monitor's status lines, live (its log survives restarts: each run appends); tail ends by
+# itself once this shell is gone.
+(tail -n +1 -F --pid=$$ "$out/logs/monitor.log" 2>/dev/null | grep --line-buffered '^monitor: ' >&2) &
 tailer=$!
 
 failed=0
@@ -232,8 +299,12 @@ wait "${sup[plant]}"; rc=$?
 if [ $rc -ne 0 ]; then echo "launch: plant exited with $rc (see $out/logs/plant.log)" >&2; failed=1; fi
 for p in "${injectors[@]+"${injectors[@]}"}"; do kill "$p" 2>/dev/null; done
 
-# The monitor ends by itself after the last tick; give it time to write the figures.
-for _ in $(seq 600); do alive "${sup[monitor]}" || break; sleep 0.1; done
+# The monitor ends by itself after the last tick; give it time to write the figures. A plant
+# that failed (and was not restarted) sends no last tick: then the monitor is stopped after 2 s
+# (it writes its outputs on SIGTERM too) instead of being waited for a minute.
+grace=600
+[ "$failed" = 1 ] && grace=20
+for _ in $(seq "$grace"); do alive "${sup[monitor]}" || break; sleep 0.1; done
 if alive "${sup[monitor]}"; then touch "$out/.stopping"; kill -TERM "$(role_pid monitor)"; fi
 wait "${sup[monitor]}"; rc=$?
 if [ $rc -ne 0 ]; then echo "launch: monitor exited with $rc (see $out/logs/monitor.log)" >&2; failed=1; fi
@@ -252,7 +323,7 @@ for name in controller observer; do
   if [ $rc -ne 0 ]; then echo "launch: $name exited with $rc (see $out/logs/$name.log)" >&2; failed=1; fi
 done
 sleep 0.2
-pkill -P "$tailer" 2>/dev/null; kill "$tailer" 2>/dev/null; wait "$tailer" 2>/dev/null
+stop_helpers
 stop_all
 # The monitor's run summary (the last one, should it have been restarted).
 awk '/^law /{buf=""} {buf=buf $0 "\n"} END{printf "%s", buf}' "$out/logs/monitor.log" | grep -v '^monitor: '
