@@ -463,6 +463,7 @@ pub fn run_set(
         "ticks_without_torque",
         "failsafe_ticks",
         "degraded_ticks",
+        "schedule_slips",
         "rejected_samples",
         "torque_bound_violations",
     ] {
