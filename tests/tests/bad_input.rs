@@ -4,27 +4,34 @@
 //! leave nothing behind; a second process of a role already running on the prefix is refused.
 //!
 //! The malformed samples come from `adrc-inject` (tests/src/bin/adrc-inject.rs), a test-only
-//! node that joins the run without a role lock and, every 2 ticks, mid-tick, publishes a
-//! corrupted copy of the newest real sample of one stream. Each injection test runs the four
-//! real binaries in realtime for 3 s (the paper scenario), injects [`COUNT`] samples of one kind
-//! on one stream, and asserts from `summary.json` and `ticks.csv`:
-//! * the injector reached every reader of the stream with every sample (iceoryx2's delivery
-//!   count), and each reader's `rejected_by.<process>` counts at least [`COUNT`]; the total
-//!   `rejected_samples` is the sum of `rejected_by`;
-//! * nothing was applied: no commanded torque beyond Γ̄ (`torque_bound_violations == 0`, and
-//!   every torque of `ticks.csv` within Γ̄), no applied torque beyond Γ̄ or NaN
-//!   (`applied_torque_violations == 0`: the monitor counts a NaN as a violation), no NaN/Inf in
-//!   the plant's q and ω columns;
-//! * the run completed normally: all four processes exit 0, every tick 0..=3000 has its row,
-//!   nothing lost, no more rows without a torque than deadline misses (else the monitor threw
-//!   real torques away), and |q̃_v| at the end below 1e-2 (the loop kept control).
-//!
-//! Kinds (see the injector): `nan` (NaN, +Inf, −Inf in turn), `out-of-order` (5 ticks back),
-//! `wrong-epoch` (the epoch before the current one), `future-epoch` (an epoch after the current
-//! one that no plant restart started), `duplicate` (an exact copy).
+//! node that joins the run without a role lock and publishes corrupted copies of the newest
+//! real sample of one stream. Kinds (see the injector for what each means to a reader): `nan`
+//! (NaN, +Inf, −Inf in every float field in turn), `out-of-order` (5 ticks back, a tick every
+//! reader has already accepted), `wrong-epoch` (the epoch before the current one),
+//! `future-epoch` (an epoch after the current one that no plant restart started), `duplicate`
+//! (an exact copy).
 //!
 //! Readers per stream: `State` → controller, monitor; `Torque` → plant, observer, monitor;
 //! `Estimate` → controller, monitor.
+//!
+//! **Never applied, shown by the trajectory** (lockstep, one test per stream and kind): the
+//! injector stops the lockstep plant at [`LOCKSTEP_COUNT`] ticks of the run, waits until the
+//! loop has answered the newest State, publishes one bad sample and lets the plant go on. A
+//! lockstep run is bit-identical to `sim`, so `ticks.csv` must equal `sim`'s byte for byte
+//! (as must the trajectory fields of `summary.json`): a bad sample that any reader applied
+//! (or that made it lose a real one) changes some row. And `rejected_by` is exact:
+//! [`LOCKSTEP_COUNT`] for every reader of the stream, 0 for every other process — a reader
+//! that applied a sample but counted it, that counted one twice, or a bad sample that slipped
+//! through one process and was then counted by another (a State answered by a Torque the plant
+//! refuses) shows as a wrong number.
+//!
+//! **Realtime smoke** (one test per stream, the five kinds in turn): the realtime paths of the
+//! readers, with the injector publishing mid-tick, [`REALTIME_COUNT`] samples 2 ticks apart.
+//! `rejected_by` is exact for the controller, the observer and the monitor; the plant also
+//! refuses (and counts) every real torque that came after its deadline, so its count is
+//! bounded by the deadline misses (see [`realtime_injection`]). Realtime has no reference
+//! trajectory: the run must complete normally and keep control, with no NaN and no torque
+//! beyond Γ̄ anywhere.
 
 mod support;
 
@@ -35,19 +42,59 @@ use std::time::Duration;
 use adrc_common::config::{Law, Mode};
 use serde_json::Value;
 use support::{
-    attitude_errors, bin, describe, files_below, finish_loop, leftover_files, machine_serial,
-    read_json, read_ticks, scenario, start_peers, start_plant, wait_for_other_loops, Run,
+    assert_same_bytes, attitude_errors, bin, describe, files_below, finish_loop, leftover_files,
+    machine_serial, read_json, read_ticks, scenario, start_peers, start_plant,
+    wait_for_other_loops, Run,
 };
 
-/// Malformed samples per injection test (one every 2 ticks: 0.2 s of the 3 s run).
-const COUNT: u64 = 100;
-/// Horizon of the injection runs, s.
-const HORIZON_S: f64 = 3.0;
-/// Watchdog of one loop run (3 s of horizon; a process that loses the run, e.g. a monitor that
-/// never sees the END_OF_RUN State, fails the test after this).
+/// Bad samples per lockstep test: every float field of a Torque (20 floats, the most of the
+/// three samples) gets a NaN/Inf once.
+const LOCKSTEP_COUNT: u64 = 20;
+/// Ticks between two lockstep injections, at least (the injector stops the plant at the first
+/// State at or after the due tick).
+const LOCKSTEP_EVERY: u64 = 10;
+/// Horizon of the lockstep runs, s. The plant runs on 0–60 ticks (measured here) between the
+/// due State and SIGSTOP taking hold, so 20 injections from tick 200, 10 + 60 ticks apart at
+/// worst, end by tick 1600; the injector refuses one later than 40 ticks before the end. A
+/// whole test takes ~0.5 s here; beside a one-core CPU hog ~6 s (measured: the loop's
+/// yielding processes then wait out the hog's time slices, and the plant overshoots ≤ 1 tick).
+const LOCKSTEP_HORIZON_S: f64 = 2.0;
+/// Bad samples per realtime test: 20 of each of the five kinds.
+const REALTIME_COUNT: u64 = 100;
+/// Horizon of the realtime runs, s: 100 samples 2 ticks apart from tick 200 end near tick
+/// 400; the rest is room for a start-up slowed by other work on this machine (once the
+/// injector could send its first sample only at tick 1101 of 1500) and for the last sample's
+/// reports (the injector refuses a sample later than 400 ticks before the end).
+const REALTIME_HORIZON_S: f64 = 2.0;
+/// First tick of the injections: past the start-up (every reader connected) and past the
+/// ticks where a reader believes a new epoch (a restarted plant starts at tick 0, and
+/// admission believes a new epoch up to tick 100: common/src/gate.rs).
+const START_TICK: u64 = 200;
+/// Watchdog of one loop run (a process that loses the run, e.g. a monitor that never sees the
+/// END_OF_RUN State, fails the test after this).
 const RUN_TIMEOUT: Duration = Duration::from_secs(30);
 /// Watchdog of a process that must fail fast.
 const QUICK_TIMEOUT: Duration = Duration::from_secs(15);
+
+/// The processes of the loop, in `rejected_by`'s order.
+const PROCESSES: [&str; 4] = ["plant", "controller", "observer", "monitor"];
+
+/// The `summary.json` fields `sim` writes that depend only on the trajectory.
+const TRAJECTORY_FIELDS: &[&str] = &[
+    "law",
+    "ticks",
+    "period_s",
+    "ise_beta",
+    "ise_omega_e",
+    "qv_norm_final",
+    "qv_norm_at_0_5s",
+    "max_abs_torque_nm",
+    "torque_limit_nm",
+    "torque_bound_violations",
+    "deadline_misses",
+    "failsafe_ticks",
+    "degraded_ticks",
+];
 
 fn injector() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_adrc-inject"))
@@ -80,29 +127,36 @@ fn readers(stream: &str) -> &'static [&'static str] {
 }
 
 /// `key=value` of the injector's report line.
-fn report_field(report: &str, key: &str) -> u64 {
+fn report_field<'a>(report: &'a str, key: &str) -> &'a str {
     let pat = format!("{key}=");
     report
         .split_whitespace()
         .find_map(|w| w.strip_prefix(&pat))
-        .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("the injector's report has no {key}: {report:?}"))
 }
 
-/// A 3 s realtime loop with [`COUNT`] samples of `kind` injected on `stream`.
-fn injected_samples_are_rejected_and_counted(stream: &str, kind: &str) {
-    let _serial = machine_serial();
-    let mut run = Run::new(&format!("bad-{stream}"));
-    let others = wait_for_other_loops(&run.prefix, Duration::from_secs(60));
-    if !others.is_empty() {
-        eprintln!("note: other loops run on this machine, timings are shared: {others:?}");
-    }
-    let config = run.write_config("config.toml", &scenario(HORIZON_S, Mode::Realtime));
+fn report_u64(report: &str, key: &str) -> u64 {
+    let v = report_field(report, key);
+    v.parse()
+        .unwrap_or_else(|_| panic!("{key}={v} of the injector's report is not an integer"))
+}
+
+/// Starts the loop's peers, then the injector of `count` samples of `kind` on `stream`, then,
+/// once the injector listens, the plant; waits for the injector's report and the end of the
+/// run. Returns the report line and the monitor's output directory.
+fn injected_run(
+    run: &mut Run,
+    mode: Mode,
+    horizon_s: f64,
+    (stream, kind): (&str, &str),
+    (count, every): (u64, u64),
+) -> (String, PathBuf) {
+    let config = run.write_config("config.toml", &scenario(horizon_s, mode));
     let out = run.path("loop");
-    start_peers(&mut run, &config, Mode::Realtime, Law::Adrc, &out);
-    // The plant waits for the controller's and the monitor's own State subscriptions (by
-    // role: the injector's does not count), so the three may start in any order.
-    start_plant(&mut run, &config, Mode::Realtime);
+    if mode == Mode::Lockstep {
+        run.sim_reference("sim", &config, Law::Adrc, &run.path("sim"));
+    }
+    start_peers(run, &config, mode, Law::Adrc, &out);
     let args: Vec<OsString> = vec![
         "--prefix".into(),
         run.prefix.clone().into(),
@@ -111,73 +165,291 @@ fn injected_samples_are_rejected_and_counted(stream: &str, kind: &str) {
         "--kind".into(),
         kind.into(),
         "--count".into(),
-        COUNT.to_string().into(),
+        count.to_string().into(),
+        "--every".into(),
+        every.to_string().into(),
+        "--start-tick".into(),
+        START_TICK.to_string().into(),
         "--config".into(),
         config.clone().into(),
     ];
     run.spawn("inject", &injector(), args);
+    // A lockstep loop is past tick 200 within ms: the injector must listen first.
+    run.wait_stdout("inject", "adrc-inject: subscribed", QUICK_TIMEOUT);
+    start_plant(run, &config, mode);
     let status = run.wait("inject", RUN_TIMEOUT);
     if !status.success() {
         let err = run.stderr("inject");
         run.fail(&format!("adrc-inject failed ({}): {err}", describe(status)));
     }
     let report = run.stdout("inject");
-    eprintln!("{}", report.trim());
-    finish_loop(&mut run, RUN_TIMEOUT);
+    let report = report
+        .lines()
+        .find(|l| l.starts_with("adrc-inject: stream="))
+        .unwrap_or_else(|| panic!("no report line in the injector's output:\n{report}"))
+        .to_string();
+    eprintln!("{report}");
+    finish_loop(run, RUN_TIMEOUT);
+    (report, out)
+}
 
-    let s_file = out.join("summary.json");
-    let summary = read_json(&s_file);
-    let lost = u64_at(&summary, &["lost_ticks"], &s_file);
-    let by: Vec<(&str, u64)> = ["plant", "controller", "observer", "monitor"]
-        .iter()
-        .map(|p| (*p, u64_at(&summary, &["rejected_by", p], &s_file)))
-        .collect();
-    let total = u64_at(&summary, &["rejected_samples"], &s_file);
-    let misses = u64_at(&summary, &["deadline_misses"], &s_file);
-    let degraded = u64_at(&summary, &["degraded_ticks"], &s_file);
-    let without = u64_at(&summary, &["ticks_without_torque"], &s_file);
-    let unmatched = u64_at(&summary, &["unmatched_torques"], &s_file);
-    eprintln!(
-        "measured: stream={stream} kind={kind} injected={COUNT} rejected_samples={total} \
-         rejected_by={by:?} deadline_misses={misses} degraded_ticks={degraded} \
-         lost_ticks={lost} ticks_without_torque={without} unmatched_torques={unmatched}"
-    );
-    // Every sample went out and reached every reader of the stream.
-    assert_eq!(report_field(&report, "injected"), COUNT, "{report}");
-    let reached = report_field(&report, "min_subscribers");
+/// The injector's report says it sent `count` samples, each to every reader of `stream`, at
+/// ticks from [`START_TICK`] on, at least `every` apart, inside the run's `horizon_s`; returns
+/// those ticks.
+fn check_report(report: &str, stream: &str, count: u64, every: u64, horizon_s: f64) -> Vec<u64> {
+    assert_eq!(report_u64(report, "injected"), count, "{report}");
+    let reached = report_u64(report, "min_subscribers");
     assert!(
         reached >= readers(stream).len() as u64,
         "some injected sample reached only {reached} of the readers {:?}: {report}",
         readers(stream)
     );
+    let ticks: Vec<u64> = report_field(report, "ticks")
+        .split(',')
+        .map(|t| t.parse().unwrap_or_else(|_| panic!("ticks: {t}: {report}")))
+        .collect();
+    assert_eq!(ticks.len() as u64, count, "{report}");
+    let horizon = (horizon_s * 1000.0).round() as u64;
+    assert!(ticks[0] >= START_TICK, "{report}");
+    assert!(
+        ticks.windows(2).all(|w| w[1] >= w[0] + every),
+        "injections less than {every} ticks apart: {report}"
+    );
+    // Each reader had ticks left to read it (and its report to reach the monitor).
+    assert!(
+        *ticks.last().unwrap_or(&horizon) + 10 < horizon,
+        "an injection at the end of the run: {report}"
+    );
+    ticks
+}
 
+/// `rejected_by.<process>` for every process, and `rejected_samples`.
+fn rejected_by(summary: &Value, file: &Path) -> (Vec<(&'static str, u64)>, u64) {
+    let by = PROCESSES
+        .iter()
+        .map(|p| (*p, u64_at(summary, &["rejected_by", p], file)))
+        .collect();
+    (by, u64_at(summary, &["rejected_samples"], file))
+}
+
+/// A lockstep run with [`LOCKSTEP_COUNT`] samples of `kind` injected on `stream`: `ticks.csv`
+/// byte-identical to `sim`'s, `rejected_by` exactly the injected count for each reader and 0
+/// for the other processes.
+fn lockstep_injection(stream: &str, kind: &str) {
+    let _serial = machine_serial();
+    let started = std::time::Instant::now();
+    let mut run = Run::new(&format!("ls-{stream}"));
+    let (count, every) = (LOCKSTEP_COUNT, LOCKSTEP_EVERY);
+    let (report, out) = injected_run(
+        &mut run,
+        Mode::Lockstep,
+        LOCKSTEP_HORIZON_S,
+        (stream, kind),
+        (count, every),
+    );
+    let ticks = check_report(&report, stream, count, every, LOCKSTEP_HORIZON_S);
+
+    // Never applied: the trajectory is the one without any bad sample.
+    let reference = run.path("sim");
+    assert_same_bytes(&out.join("ticks.csv"), &reference.join("ticks.csv"));
+    let (s_file, r_file) = (out.join("summary.json"), reference.join("summary.json"));
+    let (summary, sim_summary) = (read_json(&s_file), read_json(&r_file));
+    for key in TRAJECTORY_FIELDS {
+        assert_eq!(
+            summary.get(key),
+            sim_summary.get(key),
+            "`{key}` of the injected lockstep run differs from sim's"
+        );
+    }
+    for key in [
+        "lost_ticks",
+        "ticks_without_torque",
+        "unmatched_torques",
+        "applied_torque_violations",
+    ] {
+        assert_eq!(u64_at(&summary, &[key], &s_file), 0, "`{key}`: {summary:#}");
+    }
+
+    // Counted exactly once, by every reader and by no one else.
+    let (by, total) = rejected_by(&summary, &s_file);
+    eprintln!(
+        "measured: lockstep stream={stream} kind={kind} injected={count} at ticks {ticks:?}: \
+         rejected_by={by:?} rejected_samples={total} ({:.1} s)",
+        started.elapsed().as_secs_f64()
+    );
+    let expected: Vec<(&str, u64)> = PROCESSES
+        .iter()
+        .map(|p| {
+            (
+                *p,
+                if readers(stream).contains(p) {
+                    count
+                } else {
+                    0
+                },
+            )
+        })
+        .collect();
+    assert_eq!(
+        by,
+        expected,
+        "rejected_by after {count} {kind} samples on {stream} (readers {:?})",
+        readers(stream)
+    );
+    assert_eq!(
+        total,
+        count * readers(stream).len() as u64,
+        "rejected_samples is not the sum of rejected_by: {summary:#}"
+    );
+    run.finish();
+}
+
+#[test]
+fn lockstep_nan_states_are_never_applied() {
+    lockstep_injection("state", "nan");
+}
+
+#[test]
+fn lockstep_out_of_order_states_are_never_applied() {
+    lockstep_injection("state", "out-of-order");
+}
+
+#[test]
+fn lockstep_wrong_epoch_states_are_never_applied() {
+    lockstep_injection("state", "wrong-epoch");
+}
+
+/// A State of an epoch *after* the current one, not from a restarted plant (the epoch is the
+/// plant's start time: only a plant restart may begin a newer one, at tick 0).
+#[test]
+fn lockstep_future_epoch_states_are_never_applied() {
+    lockstep_injection("state", "future-epoch");
+}
+
+#[test]
+fn lockstep_duplicate_states_are_never_applied() {
+    lockstep_injection("state", "duplicate");
+}
+
+#[test]
+fn lockstep_nan_torques_are_never_applied() {
+    lockstep_injection("torque", "nan");
+}
+
+#[test]
+fn lockstep_out_of_order_torques_are_never_applied() {
+    lockstep_injection("torque", "out-of-order");
+}
+
+#[test]
+fn lockstep_wrong_epoch_torques_are_never_applied() {
+    lockstep_injection("torque", "wrong-epoch");
+}
+
+#[test]
+fn lockstep_future_epoch_torques_are_never_applied() {
+    lockstep_injection("torque", "future-epoch");
+}
+
+#[test]
+fn lockstep_duplicate_torques_are_never_applied() {
+    lockstep_injection("torque", "duplicate");
+}
+
+#[test]
+fn lockstep_nan_estimates_are_never_applied() {
+    lockstep_injection("estimate", "nan");
+}
+
+#[test]
+fn lockstep_out_of_order_estimates_are_never_applied() {
+    lockstep_injection("estimate", "out-of-order");
+}
+
+#[test]
+fn lockstep_wrong_epoch_estimates_are_never_applied() {
+    lockstep_injection("estimate", "wrong-epoch");
+}
+
+#[test]
+fn lockstep_future_epoch_estimates_are_never_applied() {
+    lockstep_injection("estimate", "future-epoch");
+}
+
+#[test]
+fn lockstep_duplicate_estimates_are_never_applied() {
+    lockstep_injection("estimate", "duplicate");
+}
+
+/// A realtime run with [`REALTIME_COUNT`] samples on `stream`, the five kinds in turn, 2 ticks
+/// apart, mid-tick.
+///
+/// Exact counts: the controller (it keeps one State per publisher, and the injector sends the
+/// next bad State only once the controller reported the last one), the observer and the
+/// monitor count exactly the injected samples of the streams they read and nothing else. The
+/// plant refuses every Torque that is not for its current tick, which includes a real one that
+/// came after the deadline: its count is the injected ones plus at most one per deadline miss.
+fn realtime_injection(stream: &str) {
+    let _serial = machine_serial();
+    let started = std::time::Instant::now();
+    let mut run = Run::new(&format!("rt-{stream}"));
+    let others = wait_for_other_loops(&run.prefix, Duration::from_secs(60));
+    if !others.is_empty() {
+        eprintln!("note: other loops run on this machine, timings are shared: {others:?}");
+    }
+    let (count, every) = (REALTIME_COUNT, 2);
+    let (report, out) = injected_run(
+        &mut run,
+        Mode::Realtime,
+        REALTIME_HORIZON_S,
+        (stream, "all"),
+        (count, every),
+    );
+    check_report(&report, stream, count, every, REALTIME_HORIZON_S);
+
+    let s_file = out.join("summary.json");
+    let summary = read_json(&s_file);
+    let (by, total) = rejected_by(&summary, &s_file);
+    let misses = u64_at(&summary, &["deadline_misses"], &s_file);
+    let without = u64_at(&summary, &["ticks_without_torque"], &s_file);
+    eprintln!(
+        "measured: realtime stream={stream} kinds=all injected={count} rejected_by={by:?} \
+         rejected_samples={total} deadline_misses={misses} \
+         degraded_ticks={} lost_ticks={} ticks_without_torque={without} unmatched_torques={} \
+         ({:.1} s)",
+        u64_at(&summary, &["degraded_ticks"], &s_file),
+        u64_at(&summary, &["lost_ticks"], &s_file),
+        u64_at(&summary, &["unmatched_torques"], &s_file),
+        started.elapsed().as_secs_f64()
+    );
     assert_eq!(
         total,
         by.iter().map(|b| b.1).sum::<u64>(),
         "rejected_samples is not the sum of rejected_by: {summary:#}"
     );
-    for reader in readers(stream) {
-        let n = by.iter().find(|b| b.0 == *reader).map_or(0, |b| b.1);
-        // The controller keeps only the newest State of each publisher (a buffer of 1,
-        // controller/src/main.rs: a controller that fell behind answers the current tick): an
-        // injected State it has not polled before the injector's next one (2 ms later: a stall
-        // of the controller, seen here with another loop sharing the 2 vCPUs) is overwritten
-        // in its queue and never reaches it. Allow 2 % of them; every other reader queues
-        // deeply.
-        let need = if stream == "state" && *reader == "controller" {
-            COUNT - COUNT / 50
+    for (process, n) in &by {
+        let reads = readers(stream).contains(process);
+        if *process == "plant" {
+            let least = if reads { count } else { 0 };
+            assert!(
+                (least..=least + misses).contains(n),
+                "the plant rejected {n} samples: {least} injected ones it reads plus at most \
+                 one late torque per deadline miss ({misses}) (rejected_by: {by:?})"
+            );
         } else {
-            COUNT
-        };
-        assert!(
-            n >= need,
-            "{reader} rejected {n} samples, but {COUNT} {kind} samples on {stream} reached it \
-             (at least {need} must be counted; rejected_by: {by:?})"
-        );
+            let want = if reads { count } else { 0 };
+            assert_eq!(
+                *n,
+                want,
+                "{process} rejected {n} samples, {want} expected ({count} on {stream}, read \
+                 by {:?}; rejected_by: {by:?})",
+                readers(stream)
+            );
+        }
     }
 
-    // Nothing was applied and the run completed normally.
-    let horizon_ticks = (HORIZON_S * 1000.0).round() as u64;
+    // The run completed normally and nothing bad was applied.
+    let horizon_ticks = (REALTIME_HORIZON_S * 1000.0).round() as u64;
     assert_eq!(
         u64_at(&summary, &["ticks"], &s_file),
         horizon_ticks + 1,
@@ -198,8 +470,8 @@ fn injected_samples_are_rejected_and_counted(stream: &str, kind: &str) {
          real torques ({summary:#})"
     );
     let rows = read_ticks(&out.join("ticks.csv"));
-    // The loop kept control: the attitude error at the end is the nominal one (≈ 2e-4 at 3 s;
-    // the scenario settles below 1e-2 by tick 447).
+    // The loop kept control: the attitude error at the end is the nominal one (sim: 2.4e-5 at
+    // 2 s; the scenario settles below 1e-2 by tick 447).
     let qv_end = attitude_errors(&rows).last().copied().unwrap_or(f64::NAN);
     assert!(
         qv_end < 1e-2,
@@ -237,80 +509,18 @@ fn injected_samples_are_rejected_and_counted(stream: &str, kind: &str) {
 }
 
 #[test]
-fn nan_states_are_rejected() {
-    injected_samples_are_rejected_and_counted("state", "nan");
+fn realtime_bad_states_are_rejected_and_counted() {
+    realtime_injection("state");
 }
 
 #[test]
-fn out_of_order_states_are_rejected() {
-    injected_samples_are_rejected_and_counted("state", "out-of-order");
+fn realtime_bad_torques_are_rejected_and_counted() {
+    realtime_injection("torque");
 }
 
 #[test]
-fn wrong_epoch_states_are_rejected() {
-    injected_samples_are_rejected_and_counted("state", "wrong-epoch");
-}
-
-/// A State of an epoch *after* the current one, not from a restarted plant (the epoch is the
-/// plant's start time: only a plant restart may begin a newer one, at tick 0).
-#[test]
-fn future_epoch_states_are_rejected() {
-    injected_samples_are_rejected_and_counted("state", "future-epoch");
-}
-
-#[test]
-fn duplicate_states_are_rejected() {
-    injected_samples_are_rejected_and_counted("state", "duplicate");
-}
-
-#[test]
-fn nan_torques_are_rejected() {
-    injected_samples_are_rejected_and_counted("torque", "nan");
-}
-
-#[test]
-fn out_of_order_torques_are_rejected() {
-    injected_samples_are_rejected_and_counted("torque", "out-of-order");
-}
-
-#[test]
-fn wrong_epoch_torques_are_rejected() {
-    injected_samples_are_rejected_and_counted("torque", "wrong-epoch");
-}
-
-#[test]
-fn future_epoch_torques_are_rejected() {
-    injected_samples_are_rejected_and_counted("torque", "future-epoch");
-}
-
-#[test]
-fn duplicate_torques_are_rejected() {
-    injected_samples_are_rejected_and_counted("torque", "duplicate");
-}
-
-#[test]
-fn nan_estimates_are_rejected() {
-    injected_samples_are_rejected_and_counted("estimate", "nan");
-}
-
-#[test]
-fn out_of_order_estimates_are_rejected() {
-    injected_samples_are_rejected_and_counted("estimate", "out-of-order");
-}
-
-#[test]
-fn wrong_epoch_estimates_are_rejected() {
-    injected_samples_are_rejected_and_counted("estimate", "wrong-epoch");
-}
-
-#[test]
-fn future_epoch_estimates_are_rejected() {
-    injected_samples_are_rejected_and_counted("estimate", "future-epoch");
-}
-
-#[test]
-fn duplicate_estimates_are_rejected() {
-    injected_samples_are_rejected_and_counted("estimate", "duplicate");
+fn realtime_bad_estimates_are_rejected_and_counted() {
+    realtime_injection("estimate");
 }
 
 /// `--config FILE --prefix P --mode realtime` (+ the monitor's `--out DIR --no-figures`).
