@@ -425,41 +425,14 @@ impl Watch {
 // ---------------------------------------------------------------------------------------------
 // Holding a lockstep loop.
 
-/// kill(2) of the C library every Rust program on Unix links (the tests crate has no `libc`
-/// dependency outside its dev-dependencies).
+/// kill(2), for holding the plant.
 mod signal {
-    extern "C" {
-        fn kill(pid: i32, sig: i32) -> i32;
-    }
-
-    /// SIGSTOP and SIGCONT of Linux's generic signal numbering (x86, Arm, RISC-V, PowerPC,
-    /// s390x, LoongArch; MIPS, SPARC and Alpha number them differently).
-    #[cfg(all(
-        target_os = "linux",
-        not(any(
-            target_arch = "mips",
-            target_arch = "mips64",
-            target_arch = "sparc",
-            target_arch = "sparc64"
-        ))
-    ))]
-    pub const SIGSTOP: i32 = 19;
-    /// See [`SIGSTOP`].
-    #[cfg(all(
-        target_os = "linux",
-        not(any(
-            target_arch = "mips",
-            target_arch = "mips64",
-            target_arch = "sparc",
-            target_arch = "sparc64"
-        ))
-    ))]
-    pub const SIGCONT: i32 = 18;
+    pub use libc::{SIGCONT, SIGSTOP};
 
     /// Sends `sig` to `pid`.
     pub fn send(pid: i32, sig: i32) -> std::io::Result<()> {
         // SAFETY: kill(2) takes two integers and touches no memory of ours.
-        if unsafe { kill(pid, sig) } == 0 {
+        if unsafe { libc::kill(pid, sig) } == 0 {
             Ok(())
         } else {
             Err(std::io::Error::last_os_error())
