@@ -159,21 +159,26 @@ fn processes() -> Vec<ProcInfo> {
     found
 }
 
-/// The launcher's pid: our child running `launch.sh` with this run's prefix.
+/// The launcher's pid: our child running `launch.sh` with this run's prefix (looked for for up
+/// to 5 s: right after the spawn the child may not have exec'd the script yet).
 fn launcher_pid(run: &Run) -> i32 {
     let me = std::process::id() as i32;
-    let found: Vec<ProcInfo> = processes()
-        .into_iter()
-        .filter(|p| {
-            p.ppid == me && p.cmdline.contains("launch.sh") && p.cmdline.contains(&run.prefix)
-        })
-        .collect();
-    match found.as_slice() {
-        [p] => p.pid,
-        other => panic!(
-            "not exactly one launcher of {} among our children: {other:#?}",
-            run.prefix
-        ),
+    let deadline = Instant::now() + Duration::from_secs(5);
+    loop {
+        let found: Vec<ProcInfo> = processes()
+            .into_iter()
+            .filter(|p| {
+                p.ppid == me && p.cmdline.contains("launch.sh") && p.cmdline.contains(&run.prefix)
+            })
+            .collect();
+        match found.as_slice() {
+            [p] => return p.pid,
+            [] if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(5)),
+            other => panic!(
+                "not exactly one launcher of {} among our children: {other:#?}",
+                run.prefix
+            ),
+        }
     }
 }
 
@@ -200,6 +205,17 @@ fn assert_all_stopped(run: &mut Run, pgid: i32, what: &str) {
             return;
         }
         if Instant::now() > deadline {
+            // They are this run's (its process group, or naming its prefix): a failing test
+            // leaves nothing behind either.
+            for p in processes() {
+                let ours = p.pgrp == pgid || p.cmdline.contains(&run.prefix);
+                if ours && p.state != 'Z' && p.pid != std::process::id() as i32 {
+                    // SAFETY: kill(2) on a process of this run; no memory involved.
+                    unsafe {
+                        libc::kill(p.pid, libc::SIGKILL);
+                    }
+                }
+            }
             run.fail(&format!(
                 "{what}: {STOP_TIMEOUT:?} later, still running: {procs:#?}; iceoryx2 files left: \
                  {files:#?}"
