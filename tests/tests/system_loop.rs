@@ -170,7 +170,7 @@ fn lockstep_spin_wait_is_byte_identical_to_sim() {
 // | degraded ticks (sim: 1, tick 0) | 1 | 1–16 (16: the observer's first estimate came at tick 16) |
 // | rows without torque | 0–1 | 0–13 |
 // | ISE β̃ vs sim's on the same rows | ≤ 1.9e-3 relative | ≤ 7.0e-3, and 2.0e-2 in the run with 16 degraded ticks |
-// | |q̃_v| at 2 s (sim: 2.41e-5) | ≤ 3.8e-5 | ≤ 1.3e-4 |
+// | max |q̃_v| over 1.5–2 s (sim: 2.58e-5) | ≤ 6.4e-5 | ≤ 1.7e-4 |
 // | |q̃_v| at 0.5 s vs sim's 4.0599e-3 | ≤ 0.3 % | ≤ 3.3 % |
 //
 // A loop that sat in failsafe misses nearly all of its 2001 ticks; a controller that crashed
@@ -184,10 +184,11 @@ const MAX_DEADLINE_MISSES: u64 = 30;
 /// Degraded ticks (no feedforward) beyond `sim`'s: measured at most 15 beside a CPU hog (an
 /// observer whose first estimate came 16 ticks late), 0 on the quiet machine.
 const MAX_EXTRA_DEGRADED: u64 = 30;
-/// |q̃_v| at the end of the 2 s run: the paper's |q̃_v(0.5 s)| ≈ 4.1e-3 only decreases from
-/// there (Figure 3); `sim` gives 2.41e-5 at 2 s, realtime runs at most 1.3e-4 (beside a hog).
-/// A loop that lost control is near 1.
-const QV_FINAL_MAX: f64 = 1e-3;
+/// max |q̃_v| over the last 0.5 s of the 2 s run (and so the final one): the paper's
+/// |q̃_v(0.5 s)| ≈ 4.1e-3 only decreases from there (Figure 3); `sim` gives 2.58e-5, 36
+/// realtime runs (quiet and beside a hog) at most 1.66e-4; a controller feeding forward an
+/// estimate 15 ticks old gave 7.95e-4, one that lost control is near 1.
+const QV_SETTLED_MAX: f64 = 4e-4;
 /// |q̃_v(0.5 s)| relative to `sim`'s 4.0599e-3: measured within 3.3 % beside a CPU hog.
 const QV_HALF_SECOND_REL_TOL: f64 = 5e-2;
 /// ISE β̃ (over the rows that have a torque) relative to `sim`'s over the same rows: the
@@ -356,13 +357,20 @@ fn assert_healthy_realtime(out: &Path, reference: &Path, config: &Config) {
         ISE_REL_TOL
     };
     let rel = ise / sim_ise - 1.0;
+    let settled_from = ticks - (0.5 / h).round() as u64;
+    let qv_settled = rows
+        .iter()
+        .filter(|r| r.tick >= settled_from && r.has_torque())
+        .map(TickRow::qv_norm)
+        .fold(0.0, f64::max);
+    let qv_final = f(&summary, "qv_norm_final");
     eprintln!(
         "realtime {}: misses {misses} (longest run {longest_miss_run}), failsafe {failsafe}, \
          degraded {degraded} ({degraded_early} in the first second), without torque \
          {without_torque}; ISE beta {ise:.6e} vs sim {sim_ise:.6e} on the same rows \
-         ({rel:+.2e}, tolerance {tol:.0e}), |qv| final {:.3e}",
+         ({rel:+.2e}, tolerance {tol:.0e}), |qv| final {qv_final:.3e}, max over the last 0.5 s \
+         {qv_settled:.3e}",
         out.display(),
-        f(&summary, "qv_norm_final"),
     );
     assert!(
         rel.abs() <= tol,
@@ -370,10 +378,10 @@ fn assert_healthy_realtime(out: &Path, reference: &Path, config: &Config) {
          (tolerance {tol}; {degraded_early} degraded ticks in the first second, sim \
          {sim_degraded_early})"
     );
-    let qv_final = f(&summary, "qv_norm_final");
     assert!(
-        qv_final < QV_FINAL_MAX,
-        "|q̃_v| at the end is {qv_final:e} (at most {QV_FINAL_MAX:e}): {summary:#}"
+        qv_settled < QV_SETTLED_MAX && qv_final < QV_SETTLED_MAX,
+        "|q̃_v| over the last 0.5 s up to {qv_settled:e}, at the end {qv_final:e} (at most \
+         {QV_SETTLED_MAX:e}): {summary:#}"
     );
     let half = (0.5 / h).round() as usize;
     match field(&summary, "qv_norm_at_0_5s", &s_file).as_f64() {
