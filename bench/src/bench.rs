@@ -652,10 +652,20 @@ pub struct Outcome {
 
 /// Fills the measured fields of `e` (whose labels are set) from `m`.
 fn measured(m: &Measured, mut e: Entry) -> Entry {
+    // One window for every process: from the plant's start (where each was marked) to the last
+    // exit. Over each process's own window the shares would not add up: a poller that outlives
+    // the plant by 100 ms at 100 % while the plant used half a CPU would make the total exceed
+    // the machine.
+    let span_s = m
+        .exits
+        .values()
+        .map(|x| x.wall.as_secs_f64())
+        .fold(0.0, f64::max)
+        .max(1e-9);
     let mut cpu: BTreeMap<String, f64> = m
         .exits
         .iter()
-        .map(|(k, x)| (k.clone(), x.cpu_percent()))
+        .map(|(k, x)| (k.clone(), 100.0 * x.cpu.as_secs_f64() / span_s))
         .collect();
     let total: f64 = cpu.values().sum();
     cpu.insert("total".into(), total);

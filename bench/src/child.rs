@@ -118,12 +118,6 @@ impl Exit {
             format!("status {:#x}", self.status)
         }
     }
-
-    /// CPU time as a percentage of the window's wall time (100 = one CPU busy all along).
-    #[must_use]
-    pub fn cpu_percent(&self) -> f64 {
-        100.0 * self.cpu.as_secs_f64() / self.wall.as_secs_f64().max(1e-9)
-    }
 }
 
 /// A child process, killed and reaped if dropped while still running.
