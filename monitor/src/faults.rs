@@ -14,9 +14,12 @@
 //!   run of at least [`LOSS_RUN_TICKS`] `DEGRADED` torques (ticks without a torque neither extend
 //!   nor break the run, nor do ticks on which the plant woke more than [`CATCH_UP_TICKS`]
 //!   periods late), recovered at the first torque that is not degraded. A
-//!   degraded run that starts right after such ticks (the controller came back, the plant
-//!   restarted or caught up: the observer must warm up or catch up too) counts only once it is
-//!   longer than [`rejoin_ticks`];
+//!   degraded run that starts right after ticks without a torque (the controller came back, the
+//!   plant restarted: the observer must warm up) counts only once it is longer than
+//!   [`rejoin_ticks`]. A late plant is no such reason: it replays at most `catch_up_ticks`
+//!   ticks back to back and re-anchors after a longer stall, which ages no estimate by
+//!   `max_estimate_age_ticks`; an observer frozen while the plant runs late is lost like any
+//!   other;
 //! * **plant**: lost when no new `State` was published for more than [`PLANT_SILENCE_NS`] of wall
 //!   time (realtime only: in lockstep the slowest process paces the loop), at tick
 //!   last + 1; recovered at the first `State` after that (of a new epoch, or of the same epoch
@@ -548,17 +551,22 @@ impl FaultDetector {
         }
         self.prev_row = Some(row);
         // Observer: only torques of law (16) on a plant that keeps its rate say whether the
-        // feedforward was there. A degraded run that starts right after ticks that could not
-        // be judged (no torque: the controller came back, the plant restarted; the plant
-        // catching up after a freeze) is the observer rejoining, not a loss, unless it lasts
-        // longer than a rejoining observer needs.
+        // feedforward was there. A degraded run that starts right after ticks without a torque
+        // (the controller came back, the plant restarted) is the observer rejoining, not a
+        // loss, unless it lasts longer than a rejoining observer needs. Late-plant ticks are
+        // left unjudged but excuse nothing: the plant replays at most catch_up_ticks ticks
+        // and re-anchors after a longer stall, so no estimate ages past the limit by it (a
+        // CPU hog beside the plant once hid a 300 ms observer freeze behind such ticks).
         if self.observer_judges(&row) {
             let degraded = row.flags & flags::DEGRADED != 0;
             if degraded && self.tracks[Process::Observer.index()].bad_run == 0 {
-                let follows_a_judged_tick = self.last_row.is_some_and(|p| {
-                    p.epoch == row.epoch && p.tick + 1 == row.tick && self.observer_judges(&p)
+                let follows_a_torque = self.last_row.is_some_and(|p| {
+                    p.epoch == row.epoch
+                        && p.tick + 1 == row.tick
+                        && p.has_torque
+                        && p.law == Some(Law::Adrc)
                 });
-                self.observer_rejoining = !follows_a_judged_tick;
+                self.observer_rejoining = !follows_a_torque;
             }
             let threshold = if self.observer_rejoining {
                 self.rejoin_ticks
@@ -1156,22 +1164,39 @@ mod tests {
     }
 
     #[test]
-    fn a_plant_catching_up_after_a_freeze_is_no_observer_loss() {
+    fn late_plant_ticks_are_left_unjudged_but_excuse_no_frozen_observer() {
+        // A catch-up burst: five ticks 10–6 ms late, degraded while late, fresh from the first
+        // tick on time: the late ticks are not judged, so no loss.
         let mut d = detector();
         for k in 0..3000 {
             let mut r = row(EPOCH, k, true, 0);
-            // Frozen 300 ms before tick 2000: it runs the ticks it owes as fast as it can and
-            // the observer falls behind, then takes 30 more ticks to catch up.
-            if (2000..2300).contains(&k) {
-                r.tick_lateness_ns = (2300 - k) * MS;
-            }
-            if (2050..2330).contains(&k) {
+            if (2000..2005).contains(&k) {
+                r.tick_lateness_ns = (2010 - k) * MS;
                 r.flags = flags::DEGRADED;
             }
             d.on_row(r);
         }
         d.finish();
         assert!(episodes(&d, Process::Observer).is_empty());
+        // An observer frozen from tick 1600 to 1830 while a CPU hog keeps the plant late on
+        // most ticks: runs of late ticks between short degraded runs (as measured). A loss,
+        // from the first degraded tick judged, to the first fresh one.
+        let mut d = detector();
+        for k in 0..3000 {
+            let mut r = row(EPOCH, k, true, 0);
+            let late = (k / 10) % 2 == 0 && (1590..1830).contains(&k);
+            if late {
+                r.tick_lateness_ns = 8 * MS;
+            }
+            if (1600..1830).contains(&k) {
+                r.flags = flags::DEGRADED;
+            }
+            d.on_row(r);
+        }
+        d.finish();
+        let e = episodes(&d, Process::Observer);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert_eq!(ticks(&e[0]), (1610, Some(1830)));
     }
 
     #[test]
