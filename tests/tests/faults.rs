@@ -634,12 +634,25 @@ fn fault_test(action: Action, roles: &[&str]) {
         .iter()
         .filter(|(c, _)| !explained.contains(c))
         .collect();
-    let blip_rows: usize = found
+    // Blips (one or two bad rows) are judged by the same evidence, one by one: at their scale
+    // the record is coarse (5 ms samples), so the unexplained ones are counted, not failed.
+    let blips: Vec<Verdict> = found
         .iter()
         .filter(|c| Some(**c) != fault_cluster)
         .flat_map(|c| stalls(&judged, c.first, c.last))
         .filter(|s| s.ticks() < BLIP_TICKS)
-        .map(|s| s.ticks() as usize)
+        .map(|s| machine.judge(s))
+        .collect();
+    let blip_rows: u64 = blips.iter().map(|v| v.stall.ticks()).sum();
+    let unexplained_blips: Vec<u64> = blips
+        .iter()
+        .filter(|v| !v.machine)
+        .map(|v| v.stall.first)
+        .collect();
+    let unexplained_blip_rows: u64 = blips
+        .iter()
+        .filter(|v| !v.machine)
+        .map(|v| v.stall.ticks())
         .sum();
     // Estimates the controller used stale (no bad row, but a lagging feedforward), and
     // whether the machine kept the observer off its CPU for them.
@@ -722,7 +735,8 @@ fn fault_test(action: Action, roles: &[&str]) {
          settle_tick={} recovery_ticks={} (bound {RECOVERY_BOUND_TICKS}) deadline_misses={} \
          failsafe_ticks={} degraded_ticks={} ticks_without_torque={} lost_ticks={} \
          plant_restarts={} schedule_slips={} rows={} monitor_gap={monitor_gap:?} \
-         blip_rows={blip_rows} stale_estimate_runs={} (not the machine's: {stale_unexplained:?}) \
+         blip_rows={blip_rows} (not the machine's: {unexplained_blip_rows} at \
+         {unexplained_blips:?}) stale_estimate_runs={} (not the machine's: {stale_unexplained:?}) \
          steal: {} | episodes: {}{}{}",
         fault_cluster.map_or("none".to_string(), |c| format!(
             "{}..={} ({} bad rows)",
@@ -792,8 +806,9 @@ fn fault_test(action: Action, roles: &[&str]) {
         describe_verdicts(&verdicts, &late, &machine)
     );
     assert!(
-        blip_rows <= MAX_BLIP_ROWS,
-        "{blip_rows} rows of one- or two-tick blips in one run (at most {MAX_BLIP_ROWS}): a \
+        unexplained_blip_rows <= MAX_BLIP_ROWS,
+        "{unexplained_blip_rows} rows of one- or two-tick blips the machine does not explain, at \
+         ticks {unexplained_blips:?} (at most {MAX_BLIP_ROWS}): a \
          process that misses ticks regularly"
     );
 

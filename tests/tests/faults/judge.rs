@@ -23,15 +23,17 @@ pub const STARTUP_TICKS: u64 = 100;
 
 /// A stall of fewer bad rows in a row than this is a blip: one or two late samples, which this
 /// VM produces without any fault (a wake-up across vCPUs costs ~40 µs, a timer a few hundred
-/// µs late now and then, against a 500 µs deadline). Blips need no evidence but are counted
-/// ([`MAX_BLIP_ROWS`]). Three in a row is no longer a late sample: it is a process that was
-/// not there for 2 ms or more.
+/// µs late now and then, against a 500 µs deadline). Blips are judged by the same evidence
+/// one by one, but at their scale the 5 ms record is coarse, so the ones the machine does not
+/// explain are counted and bounded ([`MAX_BLIP_ROWS`]) rather than failed one by one. Three
+/// in a row is no longer a late sample: it is a process that was not there for 2 ms or more.
 pub const BLIP_TICKS: u64 = 3;
 
-/// Rows of blips a run may have, at most. Measured here: 0–12 in a 6 s realtime run on a quiet
-/// machine, up to ~30 beside a one-core CPU hog. A controller that dropped every 100th tick
-/// would leave 60.
-pub const MAX_BLIP_ROWS: usize = 45;
+/// Rows of blips the machine does not explain that a run may have, at most. Measured: 30–84
+/// blip rows per 6 s run beside a one-core CPU hog, every one of them explained; 0–4 rows on
+/// a quieter machine, unexplained ones among them rare. A controller that dropped every
+/// 100th tick in its own code would leave 60.
+pub const MAX_BLIP_ROWS: u64 = 45;
 
 /// The share of a stall the machine must have withheld from the stalled process (run-queue
 /// wait plus steal) for the stall to be the machine's. A process descheduled by the guest or
