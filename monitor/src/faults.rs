@@ -14,9 +14,9 @@
 //!   run of at least [`LOSS_RUN_TICKS`] `DEGRADED` torques (ticks without a torque neither extend
 //!   nor break the run, nor do ticks on which the plant woke more than [`CATCH_UP_TICKS`]
 //!   periods late), recovered at the first torque that is not degraded. A
-//!   degraded run that starts right after ticks without a torque (the controller came back, the
-//!   plant restarted: the observer must warm up) counts only once it is longer than
-//!   [`rejoin_ticks`]. A late plant is no such reason: it replays at most `catch_up_ticks`
+//!   degraded run that starts within [`rejoin_ticks`] of ticks without a torque (the controller
+//!   came back, the plant restarted: the observer must warm up) counts only once it is longer
+//!   than that. A late plant is no such reason: it replays at most `catch_up_ticks`
 //!   ticks back to back and re-anchors after a longer stall, which ages no estimate by
 //!   `max_estimate_age_ticks`; an observer frozen while the plant runs late is lost like any
 //!   other;
@@ -436,6 +436,9 @@ pub struct FaultDetector {
     last_row: Option<RowObs>,
     /// The current degraded run started when torques resumed.
     observer_rejoining: bool,
+    /// (epoch, tick) of the newest row without a torque, or of a new plant run's first row:
+    /// where the observer last had to start over.
+    torque_gap: Option<(u64, u64)>,
     /// Degraded ticks a rejoining observer may take before it counts as lost.
     rejoin_ticks: u64,
     /// A plant later than this on a tick is catching up (after a freeze), ns.
@@ -458,6 +461,7 @@ impl FaultDetector {
             prev_row: None,
             last_row: None,
             observer_rejoining: false,
+            torque_gap: None,
             rejoin_ticks: rejoin_ticks(config),
             catch_up_ns: (CATCH_UP_TICKS as f64 * config.scenario.period_s * 1e9) as u64,
             events: Vec::new(),
@@ -551,22 +555,23 @@ impl FaultDetector {
         }
         self.prev_row = Some(row);
         // Observer: only torques of law (16) on a plant that keeps its rate say whether the
-        // feedforward was there. A degraded run that starts right after ticks without a torque
-        // (the controller came back, the plant restarted) is the observer rejoining, not a
-        // loss, unless it lasts longer than a rejoining observer needs. Late-plant ticks are
-        // left unjudged but excuse nothing: the plant replays at most catch_up_ticks ticks
-        // and re-anchors after a longer stall, so no estimate ages past the limit by it (a
-        // CPU hog beside the plant once hid a 300 ms observer freeze behind such ticks).
+        // feedforward was there. A degraded run that starts within rejoin_ticks of ticks
+        // without a torque (the controller came back, the plant restarted: the observer had
+        // nothing to propagate and starts over) is the observer rejoining, not a loss, unless
+        // it lasts longer than a rejoining observer needs. Late-plant ticks are left unjudged
+        // but excuse nothing: the plant replays at most catch_up_ticks ticks and re-anchors
+        // after a longer stall, so no estimate ages past the limit by it (a CPU hog beside
+        // the plant once hid a 300 ms observer freeze behind such ticks).
+        let new_run = self.last_row.is_none_or(|p| p.epoch != row.epoch);
+        if !row.has_torque || new_run {
+            self.torque_gap = Some((row.epoch, row.tick));
+        }
         if self.observer_judges(&row) {
             let degraded = row.flags & flags::DEGRADED != 0;
             if degraded && self.tracks[Process::Observer.index()].bad_run == 0 {
-                let follows_a_torque = self.last_row.is_some_and(|p| {
-                    p.epoch == row.epoch
-                        && p.tick + 1 == row.tick
-                        && p.has_torque
-                        && p.law == Some(Law::Adrc)
+                self.observer_rejoining = self.torque_gap.is_some_and(|(epoch, tick)| {
+                    epoch == row.epoch && row.tick.saturating_sub(tick) <= self.rejoin_ticks
                 });
-                self.observer_rejoining = !follows_a_torque;
             }
             let threshold = if self.observer_rejoining {
                 self.rejoin_ticks
@@ -1147,6 +1152,20 @@ mod tests {
             ticks(&episodes(&d, Process::Controller)[0]),
             (200, Some(300))
         );
+        // The same when the first torques back still carry a fresh enough old estimate and the
+        // feedforward drops only a few ticks later (seen beside a CPU hog: 3 ticks later).
+        let mut d = detector();
+        for k in 0..400 {
+            let has_torque = !(200..300).contains(&k);
+            let f = if (303..341).contains(&k) {
+                flags::DEGRADED
+            } else {
+                0
+            };
+            d.on_row(row(EPOCH, k, has_torque, f));
+        }
+        d.finish();
+        assert!(episodes(&d, Process::Observer).is_empty());
         // ... unless it stays degraded for longer than a rejoining observer needs.
         let mut d = detector();
         let limit = rejoin_ticks(&Config::default());
