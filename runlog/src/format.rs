@@ -251,12 +251,9 @@ fn u64_at(buf: &[u8], offset: usize) -> u64 {
 
 /// The header of a new run log: this binary's layouts and `config_toml`.
 pub(crate) fn encode_header(config_toml: &str) -> Result<Vec<u8>, RunLogError> {
-    let config_len = u32::try_from(config_toml.len())
-        .ok()
-        .filter(|&n| usize::try_from(n).is_ok_and(|n| header_bytes(n) <= u32::MAX as usize))
-        .ok_or(RunLogError::ConfigTooLarge {
-            config_bytes: config_toml.len(),
-        })?;
+    let config_len = u32::try_from(config_toml.len()).map_err(|_| RunLogError::ConfigTooLarge {
+        config_bytes: config_toml.len(),
+    })?;
     let mut buf = vec![0u8; header_bytes(config_toml.len())];
     buf[0..8].copy_from_slice(&MAGIC);
     buf[8..12].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -296,8 +293,8 @@ pub(crate) fn decode_header(buf: &[u8], path: &Path) -> Result<HeaderInfo, RunLo
         file_bytes: buf.len() as u64,
         needed_bytes: needed_bytes as u64,
     };
-    if buf.len() < 16 {
-        return Err(truncated(16));
+    if buf.len() < 12 {
+        return Err(truncated(12));
     }
     let version = u32_at(buf, 8);
     if version != FORMAT_VERSION {
@@ -306,6 +303,9 @@ pub(crate) fn decode_header(buf: &[u8], path: &Path) -> Result<HeaderInfo, RunLo
             found: version,
             expected: FORMAT_VERSION,
         });
+    }
+    if buf.len() < 16 {
+        return Err(truncated(16));
     }
     let config_len = u32_at(buf, 12) as usize;
     let crc_at = CONFIG_OFFSET + config_len;
@@ -352,6 +352,9 @@ pub(crate) fn decode_header(buf: &[u8], path: &Path) -> Result<HeaderInfo, RunLo
 }
 
 /// One sample as recorded, with the stamp of its reception.
+///
+/// `==` compares the floats as floats (a NaN is unequal to itself); the samples themselves
+/// are bit-identical to those appended.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Record {
     /// A [`State`] record.

@@ -324,13 +324,25 @@ fn the_header_refuses_other_formats_and_layouts() {
         "{e}"
     );
 
+    let mut not_text = good.clone();
+    patch_header(&mut not_text, CONFIG_OFFSET + 3, &[0xff]);
+    let e = read_bytes("header-utf8", &not_text).unwrap_err();
+    assert!(matches!(e, RunLogError::ConfigNotUtf8 { .. }), "{e}");
+
     let mut flipped = good.clone();
     flipped[CONFIG_OFFSET + 3] ^= 0x10;
     let e = read_bytes("header-crc", &flipped).unwrap_err();
     assert!(matches!(e, RunLogError::HeaderChecksum { .. }), "{e}");
 
     let records_offset = crate::format::header_bytes(CONFIG.len());
-    for cut in [8, 12, 100, CONFIG_OFFSET + CONFIG.len(), records_offset - 1] {
+    for cut in [
+        8,
+        11,
+        12,
+        100,
+        CONFIG_OFFSET + CONFIG.len(),
+        records_offset - 1,
+    ] {
         let e = read_bytes("header-cut", &good[..cut]).unwrap_err();
         assert!(
             matches!(e, RunLogError::HeaderTruncated { .. }),
