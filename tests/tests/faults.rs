@@ -102,7 +102,8 @@ const OTHERS_WAIT: Duration = Duration::from_secs(60);
 /// ticks; a restarted plant's new run settles like the scenario's start, at tick 448.
 const RECOVERY_BOUND_TICKS: u64 = 1500;
 
-/// The longest the fault's own episode (its cluster of bad rows, first to last) may last.
+/// The longest the fault's own episode may last: from its first bad row to the end of its last
+/// stall longer than a blip.
 /// The longest measured: a 300 ms SIGSTOP of the controller, 302–304 ticks without torque and
 /// 42–43 degraded after (the observer re-warms on fresh torque); a kill is ~115 ticks (0.1 s
 /// restart delay and the restarted process's start-up). 600 leaves a slow machine's start-up
@@ -786,15 +787,22 @@ fn fault_test(action: Action, roles: &[&str]) {
         }
     );
 
-    // The fault's own episode is one episode, not a process that keeps failing.
+    // The fault's own episode is one episode, not a process that keeps failing: its stalls
+    // longer than a blip end within FAULT_EPISODE_MAX_TICKS of its start (blips the machine
+    // scatters every 100–200 ticks beside a CPU hog may join the cluster and are no sign).
     if let Some(c) = fault_cluster {
+        let long_end = stalls(&judged, c.first, c.last)
+            .iter()
+            .filter(|s| s.ticks() >= BLIP_TICKS)
+            .map(|s| s.last)
+            .max()
+            .unwrap_or(c.first);
         assert!(
-            c.last - c.first < FAULT_EPISODE_MAX_TICKS,
-            "the {name}'s episode spans ticks {}..={} ({} ticks, more than \
+            long_end - c.first < FAULT_EPISODE_MAX_TICKS,
+            "the {name}'s episode has stalls from tick {} to {long_end} ({} ticks, more than \
              {FAULT_EPISODE_MAX_TICKS}): the loop did not come back to health after it",
             c.first,
-            c.last,
-            c.last - c.first + 1
+            long_end - c.first + 1
         );
     }
     // No excuse without evidence.
