@@ -1266,14 +1266,14 @@ fn an_injected_restart_restarts_under_the_default_policy() {
     run.finish();
 }
 
-/// DESIGN §5: while the plant is gone, controller and observer wait with bounded CPU, and they
-/// resync on the restarted plant's epoch. Both wait with `yield` by default (a polling loop
-/// that owns its core while samples come, ≈ 95 % of a core, printed as the baseline); 100 ms
-/// after the last sample they fall back to sleeping polls 100 µs apart (adrc-ipc's
-/// `idle_aware`, measured 11–17 % of a core: each poll is a timer wake-up), a second later to polls
-/// 400 µs apart (measured 5–8 %, see the printed line). The bounds, 50 % and 25 %, leave a
-/// slower machine's timer wake-ups three times the cost and still fail a process that polls
-
+/// A restarted monitor continues its predecessor's fault record (`monitor-state.json`): the
+/// controller frozen for 1 s from tick 1500 and the monitor killed at tick 2000, in the
+/// middle of it. The summary the second monitor writes has the controller's episode, once,
+/// lost where the first monitor saw it and recovered where the data shows it (the SIGCONT,
+/// tick ≈2500, long after the second monitor was up at ≈2140), with the outage measured from
+/// the first monitor's loss; the monitor's own gap; and no restart of anything but the
+/// monitor (a restored State must not look like a new plant, a restored node id not like a
+/// new process).
 #[test]
 fn a_restarted_monitor_continues_the_fault_record() {
     let (_serial, mut run, config_path) = quiet_run("handover", &fault_config());
