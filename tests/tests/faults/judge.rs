@@ -557,3 +557,351 @@ pub fn explains(c: &Cluster, e: &Episode) -> bool {
         && e.lost <= c.first + 150
         && e.recovered.is_none_or(|k| k > e.lost && k <= c.last + 51)
 }
+
+/// The rules on synthetic rows and synthetic noise records: no IPC, no processes.
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::RECOVERY_BOUND_TICKS;
+
+    /// Which recorded episodes the data explains, on the numbers of the CI run that failed a
+    /// monitor freeze for an episode the VM caused: the observer unscheduled from ≈1062, 81 bad
+    /// rows 1082..=1162, recorded as lost 1082, recovered 1163.
+    #[test]
+    fn an_episode_is_explained_only_by_bad_rows_where_it_was_recorded() {
+        let c = Cluster {
+            first: 1082,
+            last: 1162,
+            bad_rows: 81,
+        };
+        let at = |lost, recovered| Episode { lost, recovered };
+        assert!(explains(&c, &at(1082, Some(1163))));
+        // Found dead by the 100 ms liveness reading, after the first bad row.
+        assert!(explains(&c, &at(1200, Some(1210))));
+        // Still lost when the run ended.
+        assert!(explains(&c, &at(1082, None)));
+        // Invented: before the rows went bad, long after, or recovered after they were good again.
+        assert!(!explains(&c, &at(1000, Some(1163))));
+        assert!(!explains(&c, &at(1300, Some(1310))));
+        assert!(!explains(&c, &at(1082, Some(1300))));
+        assert!(!explains(&c, &at(1100, Some(1090))));
+    }
+
+    /// Row `tick` of a synthetic run: attitude error |q̃_v| = `qv` on axis 1, flagged degraded
+    /// (a bad row) or not.
+    fn synthetic_row(tick: u64, qv: f64, bad: bool) -> TickRow {
+        TickRow {
+            line: tick as usize + 2,
+            tick,
+            segment: 0,
+            q: [1.0, 0.0, 0.0, 0.0],
+            w: [0.0; 3],
+            qd: [1.0, 0.0, 0.0, 0.0],
+            qe: [(1.0 - qv * qv).sqrt(), qv, 0.0, 0.0],
+            torque: [0.0; 3],
+            flags: if bad { flag::DEGRADED } else { 0 },
+        }
+    }
+
+    /// A fault's episode starts at the split (fault tick − ONSET_EARLY_TICKS), not at jitter's bad
+    /// rows shortly before it, which would otherwise join it (closer than EPISODE_JOIN_TICKS).
+    #[test]
+    fn bad_rows_before_the_fault_do_not_join_its_episode() {
+        let rows: Vec<TickRow> = (0..1000)
+            .map(|k| synthetic_row(k, 0.0, k == 500 || (610..=650).contains(&k)))
+            .collect();
+        let span = |c: &[Cluster]| -> Vec<(u64, u64, u64)> {
+            c.iter().map(|c| (c.first, c.last, c.bad_rows)).collect()
+        };
+        assert_eq!(span(&clusters(&rows)), vec![(500, 650, 42)]);
+        assert_eq!(
+            span(&clusters_split_at(&rows, Some(600))),
+            vec![(500, 500, 1), (610, 650, 41)]
+        );
+        // A split inside an episode does not cut it.
+        assert_eq!(
+            span(&clusters_split_at(&rows, Some(620))),
+            vec![(500, 650, 42)]
+        );
+        // A cluster that ends right before the split is still apart from bad rows after good ones.
+        assert_eq!(
+            span(&clusters_split_at(&rows, Some(501))),
+            vec![(500, 500, 1), (610, 650, 41)]
+        );
+    }
+
+    /// The recovery rule on synthetic rows: an excursion that a later, machine-explained cluster
+    /// caused is excused when its peak is bounded and it ends in time; any other moves the
+    /// recovery past it.
+    #[test]
+    fn recovery_rule_excuses_only_bounded_excursions_of_explained_stalls() {
+        let row = synthetic_row;
+        // Fault episode 100..=199 (error 0.5), recovered below 1e-2 from 300; a separate cluster
+        // 600..=640 drives the error to `peak` over 610..=800.
+        let rows = |peak: f64| -> Vec<TickRow> {
+            (0..1200)
+                .map(|k| match k {
+                    100..=199 => row(k, 0.5, true),
+                    200..=299 => row(k, 0.05, false),
+                    600..=640 => row(k, if k >= 610 { peak } else { 1e-3 }, true),
+                    641..=800 => row(k, peak, false),
+                    _ => row(k, 1e-3, false),
+                })
+                .collect()
+        };
+        let moderate = rows(0.05);
+        let found = clusters(&moderate);
+        assert_eq!(found.len(), 2, "{found:?}");
+        let machines = [found[1]];
+        let by_machine = |s: u64, first: u64, _last: u64| {
+            machines.iter().find(|c| may_cause(c, s, first)).copied()
+        };
+        let nothing = |_: u64, _: u64, _: u64| None;
+        let (settle, excused) = recovery(&moderate, 200, &by_machine, RECOVERY_BOUND_TICKS);
+        assert_eq!(settle, Some(300));
+        assert_eq!(excused.len(), 1);
+        assert_eq!((excused[0].first, excused[0].last), (610, 800));
+        // Not the machine's: the excursion counts.
+        let (settle, excused) = recovery(&moderate, 200, &nothing, RECOVERY_BOUND_TICKS);
+        assert_eq!(settle, Some(801));
+        assert!(excused.is_empty());
+        // The machine's, but worse than the bound on an excused peak.
+        let severe = rows(EXCUSED_PEAK_MAX * 1.01);
+        let (settle, _) = recovery(&severe, 200, &by_machine, RECOVERY_BOUND_TICKS);
+        assert_eq!(settle, Some(801));
+        // The machine's, but the error stayed up longer than a recovery may take.
+        let (settle, _) = recovery(&moderate, 200, &by_machine, 100);
+        assert_eq!(settle, Some(801));
+    }
+
+    /// The evidence rule on a synthetic noise record: a 40-tick controller stall is the machine's
+    /// only when the controller (or the plant beside it) was withheld ≥ 75 % of it, never when the
+    /// process changed (a restart); an observer stall is sought from the estimate-age threshold
+    /// before it; a controller stall's degraded tail takes the controller stall's verdict.
+    #[test]
+    fn a_stall_is_the_machines_only_when_the_noise_record_shows_it() {
+        use crate::support::noise::{ProcSample, Sample};
+        let ms = 1_000_000u64;
+        // Ticks 0..2000, State k published at 1 s + k ms.
+        let published: Vec<(u64, u64)> = (0..2000).map(|k| (k, 1_000 * ms + k * ms)).collect();
+        // Samples every 5 ms; `wait(role, t)` is the run-queue wait so far of each role.
+        let record = |wait: &dyn Fn(usize, u64) -> u64, pid_of: &dyn Fn(usize, u64) -> i32| {
+            let samples = (0..700)
+                .map(|i| {
+                    let t = 995 * ms + i * 5 * ms;
+                    Sample {
+                        mono_ns: t,
+                        steal_ns: vec![0, 0],
+                        procs: [0, 1, 2, 3].map(|r| {
+                            Some(ProcSample {
+                                pid: pid_of(r, t),
+                                run_ns: 0,
+                                wait_ns: wait(r, t),
+                            })
+                        }),
+                    }
+                })
+                .collect();
+            NoiseRecord { samples }
+        };
+        // The controller (role 1) is kept off the CPU for `withheld` ms from tick 1000 on.
+        let stalled = |withheld: u64| {
+            move |r: usize, t: u64| -> u64 {
+                let start = 2_000 * ms;
+                if r == 1 && t > start {
+                    (t - start).min(withheld * ms)
+                } else {
+                    0
+                }
+            }
+        };
+        let same_pid = |r: usize, _t: u64| r as i32 + 100;
+        let rows: Vec<TickRow> = (0..2000)
+            .map(|k| {
+                let mut r = synthetic_row(k, 1e-3, false);
+                if (1000..1040).contains(&k) {
+                    r.torque = [f64::NAN; 3];
+                }
+                if (1040..1060).contains(&k) || (1500..1530).contains(&k) {
+                    r.flags = flag::DEGRADED;
+                }
+                r
+            })
+            .collect();
+        let found = clusters(&rows);
+        assert_eq!(found.len(), 2, "{found:?}");
+        let judge_with = |noise: &NoiseRecord| -> (bool, bool) {
+            let machine = Machine {
+                noise,
+                published: &published,
+                late: &[],
+                period_ns: ms,
+                cpus: [Some(0), Some(0), Some(1), Some(1)],
+            };
+            (
+                machine.explains(&rows, &found[0]),
+                machine.explains(&rows, &found[1]),
+            )
+        };
+        // Withheld 40 ms of the 40 ms stall: the machine's; its degraded tail too. The observer
+        // stall at 1500 had nothing withheld: not the machine's.
+        assert_eq!(judge_with(&record(&stalled(40), &same_pid)), (true, false));
+        // Withheld 20 of 40 ms: a process that mostly slept on its own.
+        assert_eq!(judge_with(&record(&stalled(20), &same_pid)), (false, false));
+        // Withheld all of it, but the controller's pid changed inside: a restart.
+        let restarted = |r: usize, t: u64| {
+            if r == 1 && t > 2_020 * ms {
+                999
+            } else {
+                r as i32 + 100
+            }
+        };
+        assert_eq!(
+            judge_with(&record(&stalled(40), &restarted)),
+            (false, false)
+        );
+        // The observer (role 2) withheld 50 ms from 20 ticks before its first degraded row: the
+        // 30 degraded rows and the 20 ticks its estimate took to grow stale.
+        let observer = |r: usize, t: u64| -> u64 {
+            let start = 2_480 * ms;
+            if r == 2 && t > start {
+                (t - start).min(50 * ms)
+            } else {
+                0
+            }
+        };
+        assert_eq!(judge_with(&record(&observer, &same_pid)), (false, true));
+    }
+
+    /// The noise record's parsers fail closed: a reading that cannot be parsed is an error, never
+    /// "no wait" or "no steal".
+    #[test]
+    fn noise_record_parsers_read_proc_and_refuse_garbage() {
+        use crate::support::noise::{parse_schedstat, parse_steal_ns};
+        assert_eq!(parse_schedstat("123 456 7\n"), Some((123, 456)));
+        assert_eq!(parse_schedstat("123 x 7"), None);
+        assert_eq!(parse_schedstat(""), None);
+        let stat =
+            "cpu  1 2 3 4 5 6 7 8 0 0\ncpu0 1 0 1 4 0 0 0 3 0 0\ncpu1 1 0 1 4 0 0 0 5 0 0\nintr 9\n";
+        assert_eq!(
+            parse_steal_ns(stat, 100),
+            Some(vec![30_000_000, 50_000_000])
+        );
+        assert_eq!(parse_steal_ns("cpu0 1 2 3\n", 100), None);
+        assert_eq!(parse_steal_ns("intr 9\n", 100), None);
+    }
+
+    /// Stale estimates: runs of ticks whose estimate was older than 5 ms, each with its worst; one
+    /// is the machine's only when the observer was kept off its CPU for most of its lag.
+    #[test]
+    fn a_stale_estimate_is_the_machines_only_when_the_observer_was_withheld() {
+        use crate::support::noise::{ProcSample, Sample};
+        let ms = 1_000_000u64;
+        let ages: Vec<(u64, u64)> = (0..2000)
+            .map(|k| {
+                let age = match k {
+                    50..=60 => 9 * ms, // the start-up transient: ignored
+                    1000..=1004 => (6 + k - 1000) * ms,
+                    1010 => 12 * ms,
+                    _ => ms,
+                };
+                (k, age)
+            })
+            .collect();
+        let runs = stale_estimates(&ages);
+        let spans: Vec<(u64, u64, (u64, u64))> =
+            runs.iter().map(|(c, w)| (c.first, c.last, *w)).collect();
+        assert_eq!(
+            spans,
+            vec![(1000, 1004, (1004, 10 * ms)), (1010, 1010, (1010, 12 * ms))]
+        );
+        let published: Vec<(u64, u64)> = (0..2000).map(|k| (k, 1_000 * ms + k * ms)).collect();
+        // The observer (role 2) waits `share` of the time from 1.99 s on.
+        let record = |share: f64| NoiseRecord {
+            samples: (0..700)
+                .map(|i| {
+                    let t = 995 * ms + i * 5 * ms;
+                    let wait = (t.saturating_sub(1_990 * ms) as f64 * share) as u64;
+                    Sample {
+                        mono_ns: t,
+                        steal_ns: vec![0, 0],
+                        procs: [0, 1, 2, 3].map(|r| {
+                            Some(ProcSample {
+                                pid: r + 100,
+                                run_ns: 0,
+                                wait_ns: if r == 2 { wait } else { 0 },
+                            })
+                        }),
+                    }
+                })
+                .collect(),
+        };
+        let verdict = |noise: &NoiseRecord, k: u64, age: u64| {
+            Machine {
+                noise,
+                published: &published,
+                late: &[],
+                period_ns: ms,
+                cpus: [Some(0), Some(0), Some(1), Some(1)],
+            }
+            .explains_stale_estimate(k, age)
+            .0
+        };
+        // Kept off its CPU the whole time: the 12 ms estimate at 1010 is the machine's.
+        assert!(verdict(&record(1.0), 1010, 12 * ms));
+        // Waiting a third of the time (a busy CPU, but the observer slept on its own mostly): not.
+        assert!(!verdict(&record(0.33), 1010, 12 * ms));
+    }
+
+    /// A CPU that froze: the observer's 100-tick stall with no wait and no steal is the machine's
+    /// when the monitor, pinned beside it, stopped running too — and not when the monitor went on
+    /// as usual (an observer stalled in its own code).
+    #[test]
+    fn a_frozen_cpu_is_shown_by_the_processes_beside_the_stalled_one() {
+        use crate::support::noise::{ProcSample, Sample};
+        let ms = 1_000_000u64;
+        let published: Vec<(u64, u64)> = (0..3000).map(|k| (k, 1_000 * ms + k * ms)).collect();
+        // The monitor (role 3) runs 3 % of the time; with `frozen`, not at all from 2.47 to 2.60 s.
+        let record = |frozen: bool| NoiseRecord {
+            samples: (0..900)
+                .map(|i| {
+                    let t = 995 * ms + i * 5 * ms;
+                    let stopped = if frozen {
+                        t.clamp(2_470 * ms, 2_600 * ms) - 2_470 * ms
+                    } else {
+                        0
+                    };
+                    let monitor_run = ((t - stopped) as f64 * 0.03) as u64;
+                    Sample {
+                        mono_ns: t,
+                        steal_ns: vec![0, 0],
+                        procs: [0, 1, 2, 3].map(|r| {
+                            Some(ProcSample {
+                                pid: r + 100,
+                                run_ns: if r == 3 { monitor_run } else { 0 },
+                                wait_ns: 0,
+                            })
+                        }),
+                    }
+                })
+                .collect(),
+        };
+        let rows: Vec<TickRow> = (0..3000)
+            .map(|k| synthetic_row(k, 1e-3, (1500..1600).contains(&k)))
+            .collect();
+        let found = clusters(&rows);
+        assert_eq!(found.len(), 1, "{found:?}");
+        let explained = |noise: &NoiseRecord| {
+            Machine {
+                noise,
+                published: &published,
+                late: &[],
+                period_ns: ms,
+                cpus: [Some(0), Some(0), Some(1), Some(1)],
+            }
+            .explains(&rows, &found[0])
+        };
+        assert!(explained(&record(true)));
+        assert!(!explained(&record(false)));
+    }
+}
