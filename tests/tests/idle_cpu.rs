@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 
 use adrc_common::config::{Config, Law, Mode};
 use support::{
-    machine_serial, read_json, read_ticks, scenario, start_loop, wait_for_other_loops,
+    longest_run, machine_serial, read_json, read_ticks, scenario, start_loop, wait_for_other_loops,
     MachineGuard, Run, TickRow,
 };
 
@@ -145,20 +145,6 @@ fn quiet_run(name: &str, config: &Config) -> (MachineGuard, Run, PathBuf) {
     }
     let config_path = run.write_config("config.toml", config);
     (serial, run, config_path)
-}
-
-/// The longest run of consecutive ticks in `ticks` (ascending).
-fn longest_run(ticks: &[u64]) -> u64 {
-    let (mut best, mut run) = (0, 0);
-    for (i, &k) in ticks.iter().enumerate() {
-        run = if i > 0 && ticks[i - 1] + 1 == k {
-            run + 1
-        } else {
-            1
-        };
-        best = best.max(run);
-    }
-    best
 }
 
 #[test]

@@ -10,7 +10,7 @@
 
 use crate::support::flag;
 use crate::support::noise::{NoiseRecord, Withheld};
-use crate::support::{attitude_errors, TickRow};
+use crate::support::{attitude_errors, longest_run, TickRow};
 
 /// |q̃_v| the attitude error must return below and stay below.
 pub const QV_LIMIT: f64 = 1e-2;
@@ -113,21 +113,6 @@ pub fn clusters_split_at(rows: &[TickRow], split: Option<u64>) -> Vec<Cluster> {
         }
     }
     out
-}
-
-/// The longest run of consecutive ticks in `ticks` (ascending).
-#[must_use]
-pub fn longest_run(ticks: &[u64]) -> u64 {
-    let (mut best, mut run) = (0, 0);
-    for (i, &k) in ticks.iter().enumerate() {
-        run = if i > 0 && ticks[i - 1] + 1 == k {
-            run + 1
-        } else {
-            1
-        };
-        best = best.max(run);
-    }
-    best
 }
 
 /// The bad ticks (ascending) at the start of a new plant run are jitter, not a process that
@@ -389,6 +374,18 @@ impl Machine<'_> {
         self.judge_cluster(rows, c).iter().all(|v| v.machine)
     }
 
+    /// Whether the machine took `stalled_ns` from `role` between two CLOCK_MONOTONIC times:
+    /// it withheld [`EVIDENCE_SHARE`] of it, or the role's CPU froze; with what it withheld.
+    fn took(&self, role: &str, from_ns: u64, to_ns: u64, stalled_ns: u64) -> (bool, Withheld) {
+        let w = self.withheld(role, from_ns, to_ns);
+        let need = (EVIDENCE_SHARE * stalled_ns as f64) as u64;
+        let frozen = self.frozen_witness(role, from_ns, to_ns).is_some();
+        (
+            (matches!(w, Withheld::Ns { .. }) && w.total_ns() >= need) || frozen,
+            w,
+        )
+    }
+
     /// Whether the machine explains a plant wake-up `lateness_ns` late at tick `k`: the plant
     /// (asleep until its tick, so accruing no wait before it was due) was withheld
     /// [`EVIDENCE_SHARE`] of the lateness between the scheduled and the actual wake-up.
@@ -397,14 +394,7 @@ impl Machine<'_> {
         let Some(woke) = self.time_of(k) else {
             return (false, Withheld::Unknown);
         };
-        let due = woke.saturating_sub(lateness_ns);
-        let w = self.withheld("plant", due, woke);
-        let need = (EVIDENCE_SHARE * lateness_ns as f64) as u64;
-        let frozen = self.frozen_witness("plant", due, woke).is_some();
-        (
-            (matches!(w, Withheld::Ns { .. }) && w.total_ns() >= need) || frozen,
-            w,
-        )
+        self.took("plant", woke.saturating_sub(lateness_ns), woke, lateness_ns)
     }
 }
 
@@ -463,15 +453,8 @@ impl Machine<'_> {
         let Some(t) = self.time_of(k) else {
             return (false, Withheld::Unknown);
         };
-        let from = t.saturating_sub(age_ns);
-        let w = self.withheld("observer", from, t);
-        let lag = age_ns.saturating_sub(self.period_ns);
-        let need = (EVIDENCE_SHARE * lag as f64) as u64;
-        let frozen = self.frozen_witness("observer", from, t).is_some();
-        (
-            (matches!(w, Withheld::Ns { .. }) && w.total_ns() >= need) || frozen,
-            w,
-        )
+        let lag_ns = age_ns.saturating_sub(self.period_ns);
+        self.took("observer", t.saturating_sub(age_ns), t, lag_ns)
     }
 }
 

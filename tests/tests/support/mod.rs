@@ -1204,3 +1204,18 @@ impl Run {
         }
     }
 }
+
+/// The longest run of consecutive ticks in `ticks` (ascending).
+#[must_use]
+pub fn longest_run(ticks: &[u64]) -> u64 {
+    let (mut best, mut run) = (0, 0);
+    for (i, &k) in ticks.iter().enumerate() {
+        run = if i > 0 && ticks[i - 1] + 1 == k {
+            run + 1
+        } else {
+            1
+        };
+        best = best.max(run);
+    }
+    best
+}
