@@ -59,6 +59,11 @@ pub const FROZEN_SHARE: f64 = 0.2;
 /// 2 ms and the record is sampled every 5 ms, so below this a normal witness can read as idle.
 pub const FROZEN_WINDOW_NS: u64 = 50_000_000;
 
+/// A plant wake-up later than this starts a catch-up: the plant replays the ticks it owes
+/// (at most `catch_up_ticks`) back to back. Five periods, as the monitor judges it; the
+/// test's own copy.
+pub const PLANT_CATCH_UP_NS: u64 = 5_000_000;
+
 /// The estimate age beyond which the controller drops the feedforward, ticks. The scenario's
 /// config sets it (`max_estimate_age_ticks = 20`, the paper config's value); an observer stall
 /// shows in the rows only once it exceeds this, so an observer stall's evidence is sought from
@@ -290,6 +295,8 @@ impl Machine<'_> {
     ///   that, so the observer had published nothing for that long), within
     ///   [`ESTIMATE_AGE_TICKS`] + 10 ticks before the first degraded row to the last.
     /// * Either way, also when the role's CPU froze ([`Machine::frozen_witness`]).
+    /// * An observer stall of at most [`ESTIMATE_AGE_TICKS`] rows, also when it follows a
+    ///   plant catch-up (a wake-up later than [`PLANT_CATCH_UP_NS`]) that the machine explains.
     #[must_use]
     pub fn judge(&self, stall: Stall) -> Verdict {
         // An observer stall shows only once the estimate is older than ESTIMATE_AGE_TICKS:
@@ -336,9 +343,32 @@ impl Machine<'_> {
                     || frozen.is_some(),
             }
         });
-        verdicts
+        let best = verdicts
             .max_by_key(|v| (v.machine, v.withheld.total_ns()))
-            .expect("at least one candidate")
+            .expect("at least one candidate");
+        if best.machine || stall.kind != StallKind::Observer || stall.ticks() > ESTIMATE_AGE_TICKS {
+            return best;
+        }
+        // A short observer stall right after the machine stalled the plant: the plant then
+        // replays up to catch_up_ticks ticks back to back, faster than the estimates follow
+        // (the monitor leaves such ticks unjudged for that reason). Seen on a quiet machine: a
+        // wake-up 6.5 ms late, the plant withheld 7.8 ms, then 8 degraded rows while the
+        // observer ran.
+        let look_back = stall.first.saturating_sub(ESTIMATE_AGE_TICKS + 10)..=stall.first;
+        let catch_up = self.late.iter().find(|&&(k, ns)| {
+            look_back.contains(&k)
+                && ns > PLANT_CATCH_UP_NS
+                && self.explains_plant_lateness(k, ns).0
+        });
+        match catch_up {
+            Some(&(k, ns)) => Verdict {
+                role: "plant",
+                withheld: self.explains_plant_lateness(k, ns).1,
+                machine: true,
+                ..best
+            },
+            None => best,
+        }
     }
 
     /// The verdicts on every stall of `c` that is not a blip. An observer stall that follows a
@@ -886,5 +916,55 @@ mod tests {
         };
         assert!(explained(&record(true)));
         assert!(!explained(&record(false)));
+    }
+
+    /// A short observer stall right after a plant catch-up is the machine's when the machine
+    /// explains the plant's late wake-up (the case CI showed: 6.5 ms late, 8 degraded rows),
+    /// and not without that wake-up.
+    #[test]
+    fn a_short_observer_stall_after_an_explained_plant_catch_up_is_the_machines() {
+        use crate::support::noise::{ProcSample, Sample};
+        let ms = 1_000_000u64;
+        let published: Vec<(u64, u64)> = (0..2000).map(|k| (k, 1_000 * ms + k * ms)).collect();
+        // The plant (role 0) is kept waiting 8 ms before tick 1310 (published at 2.310 s).
+        let noise = NoiseRecord {
+            samples: (0..700)
+                .map(|i| {
+                    let t = 995 * ms + i * 5 * ms;
+                    let plant_wait = t.clamp(2_302 * ms, 2_310 * ms) - 2_302 * ms;
+                    Sample {
+                        mono_ns: t,
+                        steal_ns: vec![0, 0],
+                        procs: [0, 1, 2, 3].map(|r| {
+                            Some(ProcSample {
+                                pid: r + 100,
+                                run_ns: 0,
+                                wait_ns: if r == 0 { plant_wait } else { 0 },
+                            })
+                        }),
+                    }
+                })
+                .collect(),
+        };
+        let rows: Vec<TickRow> = (0..2000)
+            .map(|k| {
+                let mut r = synthetic_row(k, 1e-3, (1313..=1320).contains(&k));
+                r
+            })
+            .collect();
+        let found = clusters(&rows);
+        assert_eq!(found.len(), 1, "{found:?}");
+        let explained = |late: &[(u64, u64)]| {
+            Machine {
+                noise: &noise,
+                published: &published,
+                late,
+                period_ns: ms,
+                cpus: [Some(0), Some(0), Some(1), Some(1)],
+            }
+            .explains(&rows, &found[0])
+        };
+        assert!(explained(&[(1310, 6_500_000)]));
+        assert!(!explained(&[]));
     }
 }
