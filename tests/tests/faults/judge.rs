@@ -947,10 +947,7 @@ mod tests {
                 .collect(),
         };
         let rows: Vec<TickRow> = (0..2000)
-            .map(|k| {
-                let mut r = synthetic_row(k, 1e-3, (1313..=1320).contains(&k));
-                r
-            })
+            .map(|k| synthetic_row(k, 1e-3, (1313..=1320).contains(&k)))
             .collect();
         let found = clusters(&rows);
         assert_eq!(found.len(), 1, "{found:?}");
