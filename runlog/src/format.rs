@@ -31,8 +31,12 @@ const RECORD_HEADER_BYTES: usize = 16;
 const RECORD_ALIGN: usize = 8;
 /// The longest record: how far a torn record can reach.
 pub(crate) const MAX_RECORD_BYTES: usize = Kind::Torque.record_bytes();
-/// The shortest record.
-const MIN_RECORD_BYTES: usize = Kind::Estimate.record_bytes();
+/// The shortest record: a drain mark.
+const MIN_RECORD_BYTES: usize = DRAIN_RECORD_BYTES;
+/// The code of a drain mark (after the three sample kinds' codes).
+pub(crate) const DRAIN_CODE: u32 = 4;
+/// A drain mark has no payload: kind, CRC and stamp only.
+pub(crate) const DRAIN_RECORD_BYTES: usize = RECORD_HEADER_BYTES;
 
 /// The three streams a run log records.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -378,16 +382,35 @@ pub enum Record {
         /// CLOCK_MONOTONIC when the recorder received it, ns.
         receive_ns: u64,
     },
+    /// The end of one drain of the recorder's queues: the samples since the previous mark
+    /// were in hand together when the recorder decided its rows, so a replay that decides at
+    /// the same marks decides the same rows. Written only after a drain that received
+    /// something, and by a recorder continuing a log before its first sample (closing the
+    /// drain its predecessor may have left open).
+    Drain {
+        /// CLOCK_MONOTONIC at the end of the drain, ns.
+        receive_ns: u64,
+    },
 }
 
 impl Record {
-    /// The record's kind.
+    /// The sample stream of the record (`None` for a drain mark).
     #[must_use]
-    pub const fn kind(&self) -> Kind {
+    pub const fn kind(&self) -> Option<Kind> {
         match self {
-            Record::State { .. } => Kind::State,
-            Record::Torque { .. } => Kind::Torque,
-            Record::Estimate { .. } => Kind::Estimate,
+            Record::State { .. } => Some(Kind::State),
+            Record::Torque { .. } => Some(Kind::Torque),
+            Record::Estimate { .. } => Some(Kind::Estimate),
+            Record::Drain { .. } => None,
+        }
+    }
+
+    /// Length of the record in the file, bytes.
+    #[must_use]
+    pub const fn record_bytes(&self) -> usize {
+        match self.kind() {
+            Some(kind) => kind.record_bytes(),
+            None => DRAIN_RECORD_BYTES,
         }
     }
 
@@ -397,17 +420,20 @@ impl Record {
         match *self {
             Record::State { receive_ns, .. }
             | Record::Torque { receive_ns, .. }
-            | Record::Estimate { receive_ns, .. } => receive_ns,
+            | Record::Estimate { receive_ns, .. }
+            | Record::Drain { receive_ns } => receive_ns,
         }
     }
 
-    /// The sample's header: tick and epoch (the key that de-duplicates a resumed log), flags.
+    /// The sample's header: tick and epoch (the key that de-duplicates a resumed log), flags
+    /// (`None` for a drain mark).
     #[must_use]
-    pub const fn sample_header(&self) -> &Header {
+    pub const fn sample_header(&self) -> Option<&Header> {
         match self {
-            Record::State { sample, .. } => &sample.header,
-            Record::Torque { sample, .. } => &sample.header,
-            Record::Estimate { sample, .. } => &sample.header,
+            Record::State { sample, .. } => Some(&sample.header),
+            Record::Torque { sample, .. } => Some(&sample.header),
+            Record::Estimate { sample, .. } => Some(&sample.header),
+            Record::Drain { .. } => None,
         }
     }
 }
@@ -493,6 +519,14 @@ pub(crate) fn encode_record<S: LogSample>(out: &mut [u8], sample: &S, receive_ns
     out[4..8].copy_from_slice(&crc.to_le_bytes());
 }
 
+/// Writes a drain mark into `out` (exactly [`DRAIN_RECORD_BYTES`] long).
+pub(crate) fn encode_drain(out: &mut [u8], receive_ns: u64) {
+    out[0..4].copy_from_slice(&DRAIN_CODE.to_le_bytes());
+    out[8..16].copy_from_slice(&receive_ns.to_le_bytes());
+    let crc = record_crc(out);
+    out[4..8].copy_from_slice(&crc.to_le_bytes());
+}
+
 /// The record at `offset` of `buf` and its length, or where and why the records end there.
 pub(crate) fn decode_record(buf: &[u8], offset: usize) -> Result<(Record, usize), End> {
     let rest = &buf[offset..];
@@ -515,10 +549,11 @@ pub(crate) fn decode_record(buf: &[u8], offset: usize) -> Result<(Record, usize)
             End::Corrupt { offset: at, defect }
         }
     };
-    let Some(kind) = Kind::from_code(code) else {
+    let kind = Kind::from_code(code);
+    if kind.is_none() && code != DRAIN_CODE {
         return Err(invalid(MAX_RECORD_BYTES, Defect::UnknownKind { code }));
-    };
-    let len = kind.record_bytes();
+    }
+    let len = kind.map_or(DRAIN_RECORD_BYTES, Kind::record_bytes);
     if rest.len() < len {
         let missing_bytes = len - rest.len();
         return Err(End::TornTail {
@@ -533,6 +568,9 @@ pub(crate) fn decode_record(buf: &[u8], offset: usize) -> Result<(Record, usize)
     }
     let receive_ns = u64_at(bytes, 8);
     let sample = &bytes[RECORD_HEADER_BYTES..];
+    let Some(kind) = kind else {
+        return Ok((Record::Drain { receive_ns }, len));
+    };
     let record = match kind {
         Kind::State => Record::State {
             sample: sample_from_bytes(sample),

@@ -2,8 +2,9 @@
 //! preallocated, memory-mapped, append-only binary file of the run directory (issue 9).
 //!
 //! * [`RunLogWriter`]: creates a log ([`RunLogWriter::create`]) or continues one after a
-//!   restart ([`RunLogWriter::open_append`]); [`RunLogWriter::append`] is the hot path: a
-//!   copy into the map and a CRC32, no allocation, no system call, no text.
+//!   restart ([`RunLogWriter::open_append`]); [`RunLogWriter::append`] and
+//!   [`RunLogWriter::append_drain`] are the hot path: a copy into the map and a CRC32, no
+//!   allocation, no system call, no text.
 //! * [`RunLog`]: opens a log, refusing another format version or other sample layouts, and
 //!   iterates its [`Record`]s up to the first invalid one, saying why they [`End`]ed.
 //!
@@ -28,11 +29,14 @@
 //! 232+c   4  CRC32 of bytes 0..232+c
 //!         …  zeros up to H = 236+c rounded up to a multiple of 8
 //! records, from H, back to back, each at a multiple of 8
-//!   +0    4  kind u32: 1 State, 2 Torque, 3 Estimate (0: zeroed space, never written)
+//!   +0    4  kind u32: 1 State, 2 Torque, 3 Estimate, 4 drain mark (0: zeroed space,
+//!            never written)
 //!   +4    4  CRC32 of bytes +0..+4 and +8..end (the whole record but this field)
 //!   +8    8  receive_ns u64: CLOCK_MONOTONIC when the recorder received the sample
 //!  +16    n  the sample's bytes as in memory, n = size_of: State 160, Torque 232,
-//!            Estimate 112 (multiples of 8, so records stay aligned)
+//!            Estimate 112 (multiples of 8, so records stay aligned); none for a drain
+//!            mark, which says that the samples since the previous one were decided on
+//!            together (a replay deciding at the marks decides what the recorder did)
 //! zeros: preallocated space, to the end of the file
 //! ```
 //!

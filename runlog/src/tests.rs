@@ -44,7 +44,9 @@ const AWKWARD: [f64; 8] = [
 ];
 
 fn awkward(i: u64, k: usize) -> f64 {
-    AWKWARD[(i as usize + k) % AWKWARD.len()]
+    // Reduced before adding: `i` may be u64::MAX (a sample far from the others' ticks).
+    let n = AWKWARD.len() as u64;
+    AWKWARD[((i % n + k as u64) % n) as usize]
 }
 
 fn header(tick: u64) -> Header {
@@ -89,12 +91,24 @@ fn estimate(tick: u64) -> Estimate {
         zeta_hat_nm: [awkward(tick, 5); 3],
         eta2: [awkward(tick, 6), -0.0, f64::NAN],
         omega_e_hat_rad_s: [awkward(tick, 7); 3],
-        compute_ns: tick,
+        // Its last byte non-zero, as every record's here: a record torn before its last byte
+        // then differs from the whole one (see `a_partly_written_last_record_is_a_torn_tail`).
+        compute_ns: u64::MAX - tick,
     }
 }
 
-/// The records of tick `k` in loop order: State, Estimate, Torque.
-fn tick_records(k: u64) -> [Record; 3] {
+/// Records per tick in [`tick_records`].
+const PER_TICK: usize = 4;
+
+/// The stamp of tick `k`'s drain mark: after the tick's samples, and with a non-zero last
+/// byte in the file (a drain mark torn before its last byte then differs from the whole one).
+const fn drain_ns(k: u64) -> u64 {
+    0x0101_0101_0000_0000 + 1_000 * k + 4
+}
+
+/// The records of tick `k` in loop order: State, Estimate, Torque, and the drain mark that
+/// closes the recorder's drain of them.
+fn tick_records(k: u64) -> [Record; PER_TICK] {
     [
         Record::State {
             sample: state(k),
@@ -107,6 +121,9 @@ fn tick_records(k: u64) -> [Record; 3] {
         Record::Torque {
             sample: torque(k),
             receive_ns: 1_000 * k + 3,
+        },
+        Record::Drain {
+            receive_ns: drain_ns(k),
         },
     ]
 }
@@ -121,6 +138,7 @@ fn append(log: &mut RunLogWriter, record: &Record) {
         Record::State { sample, receive_ns } => log.append(&sample, receive_ns),
         Record::Torque { sample, receive_ns } => log.append(&sample, receive_ns),
         Record::Estimate { sample, receive_ns } => log.append(&sample, receive_ns),
+        Record::Drain { receive_ns } => log.append_drain(receive_ns),
     }
     .unwrap();
 }
@@ -135,11 +153,12 @@ fn write_log(path: &Path, records: &[Record], capacity_bytes: u64) -> RunLogWrit
 
 /// The record's bytes as stored: equal bytes mean bit-identical samples (NaNs included,
 /// which `==` would call different).
-fn bytes_of(record: &Record) -> (Kind, u64, Vec<u8>) {
+fn bytes_of(record: &Record) -> (Option<Kind>, u64, Vec<u8>) {
     let bytes = match record {
         Record::State { sample, .. } => sample_as_bytes(sample).to_vec(),
         Record::Torque { sample, .. } => sample_as_bytes(sample).to_vec(),
         Record::Estimate { sample, .. } => sample_as_bytes(sample).to_vec(),
+        Record::Drain { .. } => Vec::new(),
     };
     (record.kind(), record.receive_ns(), bytes)
 }
@@ -178,7 +197,7 @@ fn offsets(records: &[Record]) -> Vec<usize> {
     let mut at = crate::format::header_bytes(CONFIG.len());
     let mut v = vec![at];
     for r in records {
-        at += r.kind().record_bytes();
+        at += r.record_bytes();
         v.push(at);
     }
     v
@@ -203,6 +222,12 @@ fn layout_is_as_documented() {
         assert_eq!(Kind::from_code(kind.code()), Some(kind));
     }
     assert_eq!(Kind::from_code(0), None);
+    // A drain mark: code 4, after the kinds' codes, and no sample kind; header only.
+    assert_eq!(Kind::from_code(4), None);
+    assert_eq!(Record::Drain { receive_ns: 0 }.record_bytes(), 16);
+    for r in tick_records(0) {
+        assert_eq!(r.record_bytes(), r.kind().map_or(16, Kind::record_bytes));
+    }
 }
 
 #[test]
@@ -220,9 +245,17 @@ fn round_trip_is_bit_identical() {
     let (read, end) = read_file(&tmp.0);
     assert_identical(&read, &written);
     assert_eq!(end, End::Clean { offset: used });
-    assert!(read[0].receive_ns() == 1 && read[1].sample_header().tick == 0);
-    let Record::State { sample, .. } = read[3] else {
-        panic!("{:?}", read[3])
+    assert!(read[0].receive_ns() == 1 && read[1].sample_header().is_some_and(|h| h.tick == 0));
+    let mark = read[PER_TICK - 1];
+    assert!(
+        matches!(mark, Record::Drain { receive_ns } if receive_ns == drain_ns(0))
+            && mark.kind().is_none()
+            && mark.sample_header().is_none(),
+        "{mark:?}"
+    );
+    // The first record of tick 1: its floats are AWKWARD shifted by one.
+    let Record::State { sample, .. } = read[PER_TICK] else {
+        panic!("{:?}", read[PER_TICK])
     };
     assert_eq!(sample.t_s.to_bits(), AWKWARD[1].to_bits());
     assert_eq!(sample.q[3].to_bits(), (-0.0f64).to_bits());
@@ -351,69 +384,107 @@ fn the_header_refuses_other_formats_and_layouts() {
     }
 }
 
+/// The logs whose last record is each record type in turn: `records(ticks)` cut after each
+/// record of its last tick.
+fn logs_ending_in_each_record_type(ticks: u64) -> Vec<Vec<Record>> {
+    let all = records(ticks);
+    let logs: Vec<Vec<Record>> = (all.len() - PER_TICK + 1..=all.len())
+        .map(|n| all[..n].to_vec())
+        .collect();
+    let mut last: Vec<Option<Kind>> = logs.iter().map(|l| l[l.len() - 1].kind()).collect();
+    last.sort_by_key(|k| k.map(Kind::code));
+    assert_eq!(
+        last,
+        [
+            None,
+            Some(Kind::State),
+            Some(Kind::Torque),
+            Some(Kind::Estimate)
+        ],
+        "every record type last once"
+    );
+    logs
+}
+
 #[test]
 fn a_file_cut_anywhere_in_its_last_record_keeps_the_prefix_and_reports_a_torn_tail() {
-    let written = records(3);
-    let buf = log_bytes("cut", &written);
-    let at = offsets(&written);
-    let (last, end) = (at[at.len() - 2], at[at.len() - 1]);
-    assert_eq!(buf.len(), end);
-    for cut in last..=end {
-        let (read, stop) = scan(&buf[..cut]);
-        if cut == end {
-            assert_identical(&read, &written);
-            assert_eq!(stop, End::Clean { offset: end as u64 });
-            continue;
-        }
-        assert_identical(&read, &written[..written.len() - 1]);
-        if cut == last {
-            assert_eq!(
-                stop,
-                End::Clean {
-                    offset: last as u64
-                }
-            );
-        } else {
+    for written in logs_ending_in_each_record_type(3) {
+        let kind = written[written.len() - 1].kind();
+        let buf = log_bytes("cut", &written);
+        let at = offsets(&written);
+        let (last, end) = (at[at.len() - 2], at[at.len() - 1]);
+        assert_eq!(buf.len(), end);
+        for cut in last..=end {
+            let (read, stop) = scan(&buf[..cut]);
+            if cut == end {
+                assert_identical(&read, &written);
+                assert_eq!(stop, End::Clean { offset: end as u64 });
+                continue;
+            }
+            assert_identical(&read, &written[..written.len() - 1]);
+            if cut == last {
+                assert_eq!(
+                    stop,
+                    End::Clean {
+                        offset: last as u64
+                    }
+                );
+                continue;
+            }
+            // Counted from the record's kind once its 4 bytes are there, else from the
+            // shortest record (a drain mark).
+            let missing = if cut - last >= 4 {
+                end - cut
+            } else {
+                16 - (cut - last)
+            };
             assert!(
-                matches!(stop, End::TornTail { offset, defect: Defect::Truncated { .. } }
-                    if offset == last as u64),
-                "cut at {cut}: {stop:?}"
+                matches!(stop, End::TornTail { offset, defect: Defect::Truncated { missing_bytes } }
+                    if offset == last as u64 && missing_bytes == missing),
+                "{kind:?} cut at {cut}: {stop:?}"
             );
         }
+        // Through a real file too, at one cut.
+        let (read, stop) = read_bytes("cut-file", &buf[..last.midpoint(end)]).unwrap();
+        assert_eq!(read.len(), written.len() - 1, "{kind:?}");
+        assert!(
+            matches!(stop, End::TornTail { offset, .. } if offset == last as u64),
+            "{kind:?}: {stop:?}"
+        );
     }
-    // Through a real file too, at one cut.
-    let (read, stop) = read_bytes("cut-file", &buf[..last + 20]).unwrap();
-    assert_eq!(read.len(), written.len() - 1);
-    assert!(matches!(stop, End::TornTail { .. }), "{stop:?}");
 }
 
 #[test]
 fn a_partly_written_last_record_is_a_torn_tail() {
     // The writer died mid-append: the record's first `k` bytes are there, the rest still
     // zero, the preallocated space after it too.
-    let written = records(2);
-    let tmp = TempFile::new("partial");
-    drop(write_log(&tmp.0, &written, 1 << 16));
-    let full = std::fs::read(&tmp.0).unwrap();
-    let at = offsets(&written);
-    let (last, end) = (at[at.len() - 2], at[at.len() - 1]);
-    for k in 0..end - last {
-        let mut buf = full.clone();
-        buf[last + k..end].fill(0);
-        let (read, stop) = scan(&buf);
-        assert_identical(&read, &written[..written.len() - 1]);
-        if k == 0 {
-            assert_eq!(
-                stop,
-                End::Clean {
-                    offset: last as u64
-                }
-            );
-        } else {
-            assert!(
-                matches!(stop, End::TornTail { offset, .. } if offset == last as u64),
-                "first {k} bytes written: {stop:?}"
-            );
+    for written in logs_ending_in_each_record_type(2) {
+        let kind = written[written.len() - 1].kind();
+        let tmp = TempFile::new("partial");
+        drop(write_log(&tmp.0, &written, 1 << 16));
+        let full = std::fs::read(&tmp.0).unwrap();
+        let at = offsets(&written);
+        let (last, end) = (at[at.len() - 2], at[at.len() - 1]);
+        // Else the record's first `k` bytes could be all of it.
+        assert_ne!(full[end - 1], 0, "{kind:?} ends in a zero byte");
+        for k in 0..end - last {
+            let mut buf = full.clone();
+            buf[last + k..end].fill(0);
+            let (read, stop) = scan(&buf);
+            assert_identical(&read, &written[..written.len() - 1]);
+            if k == 0 {
+                assert_eq!(
+                    stop,
+                    End::Clean {
+                        offset: last as u64
+                    }
+                );
+            } else {
+                assert!(
+                    matches!(stop, End::TornTail { offset, .. } if offset == last as u64),
+                    "{kind:?}, first {k} bytes written: {stop:?}"
+                );
+            }
         }
     }
 }
@@ -595,6 +666,269 @@ fn flushing_keeps_the_records() {
     assert_identical(&read_file(&tmp.0).0, &written);
 }
 
+// ---- Drain marks ----
+
+/// Offset of drain mark `n` (0-based, counting drain marks only) in a log of `written`.
+fn drain_mark_at(written: &[Record], n: usize) -> (usize, usize) {
+    let i = written
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| matches!(r, Record::Drain { .. }))
+        .nth(n)
+        .expect("that many drain marks")
+        .0;
+    let at = offsets(written);
+    (i, at[i])
+}
+
+/// Rewrites the record at `at` with kind `code` and a matching CRC, as a writer of a later
+/// format with a 16-byte record of that code would have.
+fn recode(buf: &mut [u8], at: usize, code: u32) {
+    buf[at..at + 4].copy_from_slice(&code.to_le_bytes());
+    let crc = crate::format::record_crc(&buf[at..at + 16]);
+    buf[at + 4..at + 8].copy_from_slice(&crc.to_le_bytes());
+}
+
+#[test]
+fn a_drain_mark_round_trips_as_its_16_documented_bytes() {
+    let tmp = TempFile::new("drain");
+    // Alone, first, two in a row, between samples, and stamps at both ends of u64.
+    let mut written: Vec<Record> = [0, u64::MAX, 1, drain_ns(7)]
+        .into_iter()
+        .map(|receive_ns| Record::Drain { receive_ns })
+        .collect();
+    written.splice(2..2, tick_records(5));
+    written.extend(tick_records(6));
+    let log = write_log(&tmp.0, &written, 1 << 16);
+    let used = log.used_bytes() as usize;
+    drop(log);
+    let at = offsets(&written);
+    assert_eq!(used, at[at.len() - 1]);
+
+    let (read, end) = read_file(&tmp.0);
+    assert_identical(&read, &written);
+    assert_eq!(
+        end,
+        End::Clean {
+            offset: used as u64
+        }
+    );
+    for (r, w) in read.iter().zip(&written) {
+        if let Record::Drain { .. } = w {
+            assert_eq!(r, w, "a drain mark compares equal to the one appended");
+        }
+    }
+
+    // On disk as the layout says: code 4, CRC32 of bytes +0..+4 and +8..+16, stamp; the next
+    // record right after it.
+    let buf = std::fs::read(&tmp.0).unwrap();
+    let mut marks = 0;
+    for (i, w) in written.iter().enumerate() {
+        let Record::Drain { receive_ns } = *w else {
+            continue;
+        };
+        marks += 1;
+        let bytes = &buf[at[i]..at[i + 1]];
+        assert_eq!(bytes.len(), 16);
+        assert_eq!(bytes[0..4], 4u32.to_le_bytes());
+        assert_eq!(bytes[8..16], receive_ns.to_le_bytes());
+        let mut crc = crc32fast::Hasher::new();
+        crc.update(&bytes[0..4]);
+        crc.update(&bytes[8..16]);
+        assert_eq!(bytes[4..8], crc.finalize().to_le_bytes());
+    }
+    assert_eq!(marks, 6);
+    assert!(
+        buf[used..].iter().all(|&b| b == 0),
+        "nothing past the last mark"
+    );
+}
+
+#[test]
+fn a_file_cut_anywhere_in_a_drain_mark_keeps_the_prefix_and_reports_a_torn_tail() {
+    // The mark first (right after the header) and after a tick's samples.
+    for written in [vec![Record::Drain { receive_ns: 9 }], records(2)] {
+        let buf = log_bytes("drain-cut", &written);
+        let (i, start) = drain_mark_at(&written, written.len().div_ceil(PER_TICK) - 1);
+        assert_eq!(i, written.len() - 1);
+        assert_eq!(buf.len(), start + 16);
+        for cut in start + 1..start + 16 {
+            let (read, stop) = scan(&buf[..cut]);
+            assert_identical(&read, &written[..i]);
+            assert_eq!(
+                stop,
+                End::TornTail {
+                    offset: start as u64,
+                    defect: Defect::Truncated {
+                        missing_bytes: start + 16 - cut
+                    }
+                },
+                "cut at {cut}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_damaged_drain_mark_is_corrupt_before_data_and_a_torn_tail_at_the_end() {
+    let written = records(3);
+    let buf = log_bytes("drain-flip", &written);
+    for (n, followed_by_data) in [(1, true), (2, false)] {
+        let (i, start) = drain_mark_at(&written, n);
+        assert_eq!(i + 1 < written.len(), followed_by_data);
+        // Every single bit, and every whole byte.
+        let flips = (0..16).flat_map(|byte| {
+            (0..8)
+                .map(|b| 1u8 << b)
+                .chain([0xff])
+                .map(move |m| (byte, m))
+        });
+        for (byte, mask) in flips {
+            let mut damaged = buf.clone();
+            damaged[start + byte] ^= mask;
+            let (read, stop) = scan(&damaged);
+            assert_identical(&read, &written[..i]);
+            let code = u32::from_le_bytes(damaged[start..start + 4].try_into().unwrap());
+            let (offset, defect) = match stop {
+                End::Corrupt { offset, defect } if followed_by_data => (offset, defect),
+                End::TornTail { offset, defect } if !followed_by_data => (offset, defect),
+                _ => panic!("mark {n}, byte {byte} ^ {mask:#04x}: {stop:?}"),
+            };
+            assert_eq!(offset, start as u64, "mark {n}, byte {byte} ^ {mask:#04x}");
+            if byte < 4 {
+                // A code 4 with a bit or a byte off is no code at all (never 1, 2 or 3).
+                assert_eq!(
+                    defect,
+                    Defect::UnknownKind { code },
+                    "mark {n}, byte {byte} ^ {mask:#04x}"
+                );
+            } else {
+                assert!(
+                    matches!(defect, Defect::Checksum { .. }),
+                    "mark {n}, byte {byte} ^ {mask:#04x}: {defect:?}"
+                );
+            }
+        }
+    }
+
+    // The writer will not append over a damaged mark with data after it.
+    let tmp = TempFile::new("drain-flip-append");
+    let (_, start) = drain_mark_at(&written, 1);
+    let mut damaged = buf.clone();
+    damaged[start + 9] ^= 0x20;
+    std::fs::write(&tmp.0, &damaged).unwrap();
+    let e = RunLogWriter::open_append(&tmp.0).unwrap_err();
+    assert!(
+        matches!(e, RunLogError::Corrupt { offset, defect: Defect::Checksum { .. }, .. }
+            if offset == start as u64),
+        "{e}"
+    );
+    assert_eq!(std::fs::read(&tmp.0).unwrap(), damaged);
+}
+
+#[test]
+fn an_unknown_record_code_5_is_unknown_kind_even_with_a_valid_crc() {
+    let written = records(3);
+    let buf = log_bytes("code5", &written);
+    for (n, followed_by_data) in [(0, true), (2, false)] {
+        let (i, start) = drain_mark_at(&written, n);
+        let mut later = buf.clone();
+        recode(&mut later, start, 5);
+        let (read, stop) = scan(&later);
+        assert_identical(&read, &written[..i]);
+        let defect = Defect::UnknownKind { code: 5 };
+        let offset = start as u64;
+        if followed_by_data {
+            assert_eq!(stop, End::Corrupt { offset, defect });
+        } else {
+            assert_eq!(stop, End::TornTail { offset, defect });
+        }
+        // The same through a file, and for the writer.
+        let (read, stop_file) = read_bytes("code5-file", &later).unwrap();
+        assert_eq!((read.len(), stop_file), (i, stop));
+        let tmp = TempFile::new("code5-append");
+        std::fs::write(&tmp.0, &later).unwrap();
+        let resumed = RunLogWriter::open_append(&tmp.0);
+        if followed_by_data {
+            let e = resumed.unwrap_err();
+            assert!(
+                matches!(e, RunLogError::Corrupt { offset: o, defect: d, .. }
+                    if o == offset && d == defect),
+                "{e}"
+            );
+        } else {
+            let (log, end) = resumed.unwrap();
+            assert_eq!(end, stop);
+            assert_eq!(log.used_bytes(), offset);
+        }
+    }
+    // Code 4 with the same bytes is the drain mark again: only the code was unknown.
+    let (_, start) = drain_mark_at(&written, 0);
+    let mut again = buf.clone();
+    recode(&mut again, start, 5);
+    recode(&mut again, start, 4);
+    assert_eq!(again, buf);
+}
+
+#[test]
+fn open_append_after_a_torn_drain_mark_continues_right_before_it() {
+    let first = records(2);
+    let (i, torn_at) = drain_mark_at(&first, 1);
+    assert_eq!(i, first.len() - 1);
+    let rest: Vec<Record> = [first[i]].into_iter().chain(tick_records(2)).collect();
+    let expected = [&first[..i], &rest[..]].concat();
+    let full = log_bytes("drain-torn-src", &first);
+    // The mark's first `k` bytes written, zeroed space after (a killed writer), or the file
+    // ending there (cut short, so the writer grows it).
+    for (k, cut) in (1..16).flat_map(|k| [(k, false), (k, true)]) {
+        let case = format!("first {k} bytes, cut {cut}");
+        let tmp = TempFile::new("drain-torn");
+        let mut buf = full.clone();
+        if cut {
+            buf.truncate(torn_at + k);
+        } else {
+            buf[torn_at + k..].fill(0);
+            buf.resize(buf.len() + 4096, 0);
+        }
+        std::fs::write(&tmp.0, &buf).unwrap();
+
+        let (log, end) = RunLogWriter::open_append(&tmp.0).unwrap();
+        assert!(
+            matches!(end, End::TornTail { offset, .. } if offset == torn_at as u64),
+            "{case}: {end:?}"
+        );
+        assert_eq!(log.used_bytes(), torn_at as u64, "{case}");
+        drop(log);
+        // Nothing of the torn mark is left: the log now ends cleanly right before it.
+        let (read, end) = read_file(&tmp.0);
+        assert_identical(&read, &first[..i]);
+        assert_eq!(
+            end,
+            End::Clean {
+                offset: torn_at as u64
+            },
+            "{case}"
+        );
+
+        let (mut log, end) = RunLogWriter::open_append(&tmp.0).unwrap();
+        assert_eq!(
+            end,
+            End::Clean {
+                offset: torn_at as u64
+            },
+            "{case}"
+        );
+        for r in &rest {
+            append(&mut log, r);
+        }
+        let used = log.used_bytes();
+        drop(log);
+        let (read, end) = read_file(&tmp.0);
+        assert_identical(&read, &expected);
+        assert_eq!(end, End::Clean { offset: used }, "{case}");
+    }
+}
+
 // ---- A writer killed by SIGKILL, without flushing ----
 //
 // The parent re-runs this test binary with only `sigkill_child` selected and the env var set;
@@ -694,21 +1028,35 @@ fn a_writer_sigkilled_mid_stream_leaves_a_valid_prefix_that_can_be_continued() {
     let reported = run_and_kill(&tmp.0, 0, 20_000);
     let (read, end) = read_file(&tmp.0);
     assert!(
-        read.len() as u64 >= 3 * reported,
-        "{} < 3 × {reported}",
+        read.len() as u64 >= PER_TICK as u64 * reported,
+        "{} < {PER_TICK} × {reported}",
         read.len()
     );
-    assert_identical(&read, &records(read.len().div_ceil(3) as u64)[..read.len()]);
+    assert_identical(
+        &read,
+        &records(read.len().div_ceil(PER_TICK) as u64)[..read.len()],
+    );
     assert!(
         matches!(end, End::Clean { .. } | End::TornTail { .. }),
         "{end:?}"
     );
 
+    // As a restarted recorder does: a drain mark first (closing the drain the killed one may
+    // have left open), then samples.
     let (mut log, resumed) = RunLogWriter::open_append(&tmp.0).unwrap();
     assert_eq!(resumed.offset(), end.offset());
-    log.append(&estimate(u64::MAX), 1).unwrap();
+    let more = [
+        Record::Drain { receive_ns: 2 },
+        Record::Estimate {
+            sample: estimate(u64::MAX),
+            receive_ns: 1,
+        },
+    ];
+    for r in &more {
+        append(&mut log, r);
+    }
     drop(log);
     let (again, end) = read_file(&tmp.0);
-    assert_eq!(again.len(), read.len() + 1);
+    assert_identical(&again, &[read, more.to_vec()].concat());
     assert!(matches!(end, End::Clean { .. }), "{end:?}");
 }

@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 use memmap2::{MmapMut, MmapOptions, RemapOptions};
 
 use crate::format::{
-    decode_header, decode_record, encode_header, encode_record, End, LogSample, MAX_RECORD_BYTES,
+    decode_header, decode_record, encode_drain, encode_header, encode_record, End, LogSample,
+    DRAIN_RECORD_BYTES, MAX_RECORD_BYTES,
 };
 use crate::RunLogError;
 
@@ -157,6 +158,23 @@ impl RunLogWriter {
             self.grow(len)?;
         }
         encode_record(&mut self.map[self.end..self.end + len], sample, receive_ns);
+        self.end += len;
+        Ok(())
+    }
+
+    /// Appends a drain mark ([`Record::Drain`](crate::Record::Drain)) stamped `receive_ns`:
+    /// the samples appended since the last mark were decided on together. Like
+    /// [`Self::append`]: no allocation, no system call but a rare growth.
+    ///
+    /// # Errors
+    /// Only from growing, as [`Self::append`].
+    #[inline]
+    pub fn append_drain(&mut self, receive_ns: u64) -> Result<(), RunLogError> {
+        let len = DRAIN_RECORD_BYTES;
+        if self.map.len() - self.end < len {
+            self.grow(len)?;
+        }
+        encode_drain(&mut self.map[self.end..self.end + len], receive_ns);
         self.end += len;
         Ok(())
     }
