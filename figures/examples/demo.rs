@@ -3,8 +3,7 @@
 //! ```text
 //! cargo run -p adrc-figures --example demo -- /tmp/figures-demo
 //! ```
-//! writes the run directories to `<out>/runs/{adrc,quaternion-pd}` and the
-//! PNGs to `<out>/{adrc,quaternion-pd}/` and `<out>/compare/`.
+//! writes the PNGs to `<out>/{adrc,quaternion-pd}/` and `<out>/compare/`.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -19,9 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     let mut runs = Vec::new();
     for law in ["adrc", "quaternion-pd"] {
-        let dir = out.join("runs").join(law);
-        common::write_run(&dir, law, 10.0, 1e-3);
-        let run = adrc_figures::load_run(&dir)?;
+        let run = common::synthetic_run(law, 10.0, 1e-3);
         for p in adrc_figures::render_run(&run, &out.join(law))? {
             println!("{}", p.display());
         }

@@ -1,14 +1,14 @@
-//! End-to-end tests: synthetic run directories → Run → PNG files.
+//! End-to-end tests: synthetic runs → PNG files.
 
 mod common;
 
 use std::path::{Path, PathBuf};
 
 use adrc_figures::{
-    load_run, render_comparison, render_run, FigureError, Run, COMPARISON_FILES, RUN_FILES,
+    render_comparison, render_run, FigureError, Run, COMPARISON_FILES, RUN_FILES,
     SIZE_COMPARE_THREE, SIZE_COMPARE_TWO, SIZE_FIG7, SIZE_FIG8, SIZE_THREE_PANELS, SIZE_TWO_PANELS,
 };
-use common::{write_run, TempDir};
+use common::{synthetic_run, TempDir};
 
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'];
 
@@ -38,20 +38,16 @@ fn check_pngs(paths: &[PathBuf], dir: &Path, names: &[&str], sizes: &[(u32, u32)
     }
 }
 
-fn synthetic_runs(tmp: &TempDir) -> (Run, Run) {
-    let adrc_dir = tmp.path().join("runs/adrc");
-    let pd_dir = tmp.path().join("runs/quaternion-pd");
-    write_run(&adrc_dir, "adrc", 2.99, 0.01);
-    write_run(&pd_dir, "quaternion-pd", 2.99, 0.01);
-    let adrc = load_run(&adrc_dir).expect("load adrc");
-    let pd = load_run(&pd_dir).expect("load pd");
-    (adrc, pd)
+fn synthetic_runs() -> (Run, Run) {
+    (
+        synthetic_run("adrc", 2.99, 0.01),
+        synthetic_run("quaternion-pd", 2.99, 0.01),
+    )
 }
 
 #[test]
-fn loads_synthetic_run() {
-    let tmp = TempDir::new("load");
-    let (adrc, pd) = synthetic_runs(&tmp);
+fn synthetic_runs_are_what_the_figures_expect() {
+    let (adrc, pd) = synthetic_runs();
     assert_eq!(adrc.law, "adrc");
     assert_eq!(pd.law, "quaternion-pd");
     assert!(adrc.is_adrc() && !pd.is_adrc());
@@ -72,7 +68,7 @@ fn loads_synthetic_run() {
 #[test]
 fn renders_single_runs_and_comparison() {
     let tmp = TempDir::new("render");
-    let (adrc, pd) = synthetic_runs(&tmp);
+    let (adrc, pd) = synthetic_runs();
     let single = [
         SIZE_TWO_PANELS,
         SIZE_TWO_PANELS,
@@ -104,7 +100,7 @@ fn renders_single_runs_and_comparison() {
 #[test]
 fn renders_degenerate_runs_without_panicking() {
     let tmp = TempDir::new("degenerate");
-    let (adrc, pd) = synthetic_runs(&tmp);
+    let (adrc, pd) = synthetic_runs();
 
     // A diverged run: NaN / inf samples, NaN ISE (summary `null`), no bounds.
     let mut bad = adrc.clone();
@@ -150,9 +146,7 @@ fn renders_dashed_curves_with_isolated_samples_between_gaps() {
     // drawn dashed) are NaN on those rows, leaving runs of one or two finite samples. This
     // once hung the dash loop forever; a watchdog thread turns a hang into a failure.
     let tmp = TempDir::new("gaps");
-    let dir = tmp.path().join("runs/long");
-    write_run(&dir, "adrc", 10.0, 0.001);
-    let mut gappy = load_run(&dir).expect("load long run");
+    let mut gappy = synthetic_run("adrc", 10.0, 0.001);
     let n = gappy.t.len();
     for k in (97..n).step_by(181).chain((500..n).step_by(1013)) {
         for i in 0..3 {
@@ -194,7 +188,7 @@ fn for_each_series(run: &mut Run, mut f: impl FnMut(&mut Vec<f64>)) {
 #[test]
 fn unwritable_output_is_an_error() {
     let tmp = TempDir::new("unwritable");
-    let (adrc, _) = synthetic_runs(&tmp);
+    let (adrc, _) = synthetic_runs();
     // A regular file where the output directory should be.
     let blocker = tmp.path().join("blocker");
     std::fs::write(&blocker, b"x").expect("write");

@@ -2,6 +2,11 @@
 //! in the tick order of DESIGN §1, with no IPC. It is the reference the multi-process lockstep
 //! run must reproduce bit for bit, and the tool for parameter studies and the paper's figures.
 //!
+//! The loop is written once, in [`run_loop`], which hands every sample to a sink in the order
+//! the monitor of the process set would receive them; [`simulate`] joins them into the
+//! records and the summary, [`write_run_log`] appends them to a run log (`run.log`), from
+//! which `adrc-log`'s export writes the run directory's files as it does for the monitor.
+//!
 //! ```
 //! use adrc_common::config::{Config, Law};
 //! let mut config = Config::default();
@@ -11,13 +16,16 @@
 //! ```
 #![deny(missing_docs)]
 
+use std::path::{Path, PathBuf};
+
 use adrc_common::config::{Config, ConfigError, Law};
-use adrc_common::sample::Estimate;
+use adrc_common::sample::{Estimate, State, Torque};
 use adrc_controller::Controller;
 use adrc_monitor::record::TickRecord;
 use adrc_monitor::summary::{Summary, SummaryBuilder};
 use adrc_observer::Observer;
 use adrc_plant::Plant;
+use adrc_runlog::{Kind, Record, RunLogError, RunLogWriter};
 
 /// The outcome of an in-process run.
 #[derive(Debug, Clone)]
@@ -28,33 +36,148 @@ pub struct SimRun {
     pub summary: Summary,
 }
 
-/// Runs the scenario of `config` with `law`.
+/// One sample of the in-process loop, as [`run_loop`] hands it over.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LoopSample {
+    /// `State(k)`.
+    State(State),
+    /// `Torque(k)`.
+    Torque(Torque),
+    /// `Estimate(k+1)`, the observer's answer to `Torque(k)`.
+    Estimate(Estimate),
+    /// The end of tick k's samples: what a monitor draining once per tick would have in hand
+    /// together (a drain mark of the run log).
+    DrainEnd,
+}
+
+/// Runs the scenario of `config` with `law`, handing every sample to `sink` in the order the
+/// monitor receives them: per tick k, `State(k)`, `Torque(k)`, then (unless k is the last
+/// tick) `Estimate(k+1)`, then [`LoopSample::DrainEnd`].
 ///
 /// Per tick k (DESIGN §1): the controller turns State(k) and Estimate(k) into Torque(k); the
-/// monitor records the tick; the observer turns Torque(k) into Estimate(k+1); the plant applies
-/// Torque(k) over [t_k, t_k + h]. The last tick is recorded but not integrated past.
-pub fn simulate(config: &Config, law: Law) -> Result<SimRun, ConfigError> {
+/// observer turns Torque(k) into Estimate(k+1); the plant applies Torque(k) over
+/// [t_k, t_k + h]. The last tick is recorded but not integrated past.
+///
+/// # Errors
+/// An invalid `config` ([`ConfigError`]), or the first error of `sink`, which ends the run.
+pub fn run_loop<E: From<ConfigError>>(
+    config: &Config,
+    law: Law,
+    mut sink: impl FnMut(&LoopSample) -> Result<(), E>,
+) -> Result<(), E> {
     let mut plant = Plant::new(config)?;
     let mut controller = Controller::new(config, law)?;
     let mut observer = Observer::new(config)?;
-    let mut summary = SummaryBuilder::new(config, law);
     let last_tick = config.scenario.horizon_ticks();
-    let mut records = Vec::with_capacity(last_tick as usize + 1);
     let mut estimate: Option<Estimate> = None;
     loop {
         let state = plant.state();
         let torque = controller.on_state(&state, estimate.as_ref());
-        let record = TickRecord::new(config, &state, &torque);
-        summary.add(&record);
-        records.push(record);
+        sink(&LoopSample::State(state))?;
+        sink(&LoopSample::Torque(torque))?;
         if state.header.tick == last_tick {
-            break;
+            return sink(&LoopSample::DrainEnd);
         }
-        estimate = Some(observer.on_torque(&torque));
+        let next = observer.on_torque(&torque);
+        sink(&LoopSample::Estimate(next))?;
+        sink(&LoopSample::DrainEnd)?;
+        estimate = Some(next);
         plant.step(&torque.torque());
     }
+}
+
+/// Runs the scenario of `config` with `law` ([`run_loop`]) and joins each tick's State and
+/// Torque into its record and the summary.
+///
+/// # Errors
+/// An invalid `config`.
+pub fn simulate(config: &Config, law: Law) -> Result<SimRun, ConfigError> {
+    let mut summary = SummaryBuilder::new(config, law);
+    let mut records = Vec::with_capacity(config.scenario.horizon_ticks() as usize + 1);
+    let mut state: Option<State> = None;
+    run_loop(config, law, |sample| {
+        match sample {
+            LoopSample::State(s) => state = Some(*s),
+            LoopSample::Torque(t) => {
+                if let Some(s) = &state {
+                    let record = TickRecord::new(config, s, t);
+                    summary.add(&record);
+                    records.push(record);
+                }
+            }
+            LoopSample::Estimate(_) | LoopSample::DrainEnd => {}
+        }
+        Ok::<(), ConfigError>(())
+    })?;
     Ok(SimRun {
         records,
         summary: summary.build(None),
     })
+}
+
+/// Why a run log of an in-process run could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum SimLogError {
+    /// The configuration is invalid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The run log could not be created or appended to.
+    #[error(transparent)]
+    RunLog(#[from] RunLogError),
+    /// The finished log could not be cut to its records.
+    #[error("cannot trim {}: {source}", path.display())]
+    Trim {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// What [`write_run_log`] wrote.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LogWritten {
+    /// Records appended (samples and drain marks).
+    pub records: u64,
+    /// The file's length, bytes.
+    pub bytes: u64,
+}
+
+/// Runs the scenario of `config` with `law` ([`run_loop`]) and writes every sample, in
+/// [`run_loop`]'s order, with a drain mark per tick, into a new run log at `path` (which must
+/// not exist), the resolved `config` in its header. No record has a reception time (the
+/// stamps are 0): that is what makes the log an in-process one for the export, which then
+/// writes no timing. The file is cut to its records at the end (nothing appends to it later).
+///
+/// # Errors
+/// [`SimLogError`].
+pub fn write_run_log(config: &Config, law: Law, path: &Path) -> Result<LogWritten, SimLogError> {
+    let tick_bytes = Kind::ALL.iter().map(|k| k.record_bytes()).sum::<usize>()
+        + Record::Drain { receive_ns: 0 }.record_bytes();
+    let capacity_bytes = (config.scenario.horizon_ticks() + 1) * tick_bytes as u64 + (64 << 10);
+    let mut log = RunLogWriter::create(path, &config.to_toml_string(), capacity_bytes)?;
+    let mut records = 0u64;
+    run_loop(config, law, |sample| {
+        records += 1;
+        match sample {
+            LoopSample::State(s) => log.append(s, 0),
+            LoopSample::Torque(t) => log.append(t, 0),
+            LoopSample::Estimate(e) => log.append(e, 0),
+            LoopSample::DrainEnd => log.append_drain(0),
+        }
+        .map_err(SimLogError::from)
+    })?;
+    let bytes = log.used_bytes();
+    drop(log);
+    let trim = |source| SimLogError::Trim {
+        path: path.to_path_buf(),
+        source,
+    };
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .and_then(|f| f.set_len(bytes))
+        .map_err(trim)?;
+    Ok(LogWritten { records, bytes })
 }

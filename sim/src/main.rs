@@ -1,15 +1,19 @@
 //! `sim`: runs the paper scenario in one process and writes a run directory.
 //!
-//! `sim --config config/paper.toml --law adrc --out runs/adrc` writes `ticks.csv`,
-//! `summary.json`, `config.toml` and the figures; `sim --law both` runs both laws and draws the
-//! paper's comparison figures; `sim compare ADRC_DIR PD_DIR --out DIR` draws them from two
-//! existing runs.
+//! `sim --config config/paper.toml --law adrc --out runs/adrc` writes the run log `run.log`
+//! and `config.toml`, then exports the log (`adrc_log::export`, as the monitor's runs are
+//! exported) into `ticks.csv`, `summary.json` and the figures; `sim --law both` runs both laws
+//! and draws the paper's comparison figures; `sim compare ADRC_DIR PD_DIR --out DIR` draws them
+//! from two existing runs, read with `adrc_log`'s `ticks.csv` reader.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
 use adrc_common::config::{Config, Law};
+use adrc_log::export::{self, Options};
+use adrc_log::figures::load_run;
+use adrc_log::RUN_LOG_FILE;
 use adrc_monitor::output;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -32,7 +36,7 @@ fn run(args: Args) -> Result<()> {
             return compare(&adrc, &pd, &out);
         }
         Some(Command::Figures { run }) => {
-            let loaded = adrc_figures::load_run(&run)?;
+            let loaded = load_run(&run)?;
             for f in adrc_figures::render_run(&loaded, &run)? {
                 println!("wrote {}", f.display());
             }
@@ -75,13 +79,30 @@ fn run(args: Args) -> Result<()> {
 
 fn run_one(config: &Config, law: Law, dir: &Path, no_figures: bool) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    // The run directory is this run's: a log of an earlier run there is replaced, as the
+    // other files are.
+    let log = dir.join(RUN_LOG_FILE);
+    match std::fs::remove_file(&log) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(e).with_context(|| format!("cannot replace {}", log.display()));
+        }
+        _ => {}
+    }
     let started = Instant::now();
-    let run = adrc_sim::simulate(config, law)?;
+    adrc_sim::write_run_log(config, law, &log)
+        .with_context(|| format!("writing {}", log.display()))?;
     let elapsed = started.elapsed();
-    output::write_ticks(dir, &run.records).with_context(|| format!("writing {}", dir.display()))?;
-    output::write_summary(dir, &run.summary)?;
     output::write_config(dir, config)?;
-    let s = &run.summary;
+    let done = export::export(
+        dir,
+        Options {
+            figures: !no_figures,
+        },
+    )?;
+    for w in &done.warnings {
+        eprintln!("sim: warning: {w}");
+    }
+    let s = &done.summary;
     println!(
         "law {}: {} ticks simulated in {:.1} ms",
         s.law,
@@ -108,9 +129,12 @@ fn run_one(config: &Config, law: Law, dir: &Path, no_figures: bool) -> Result<()
     );
     println!("  torque bound violations {}", s.torque_bound_violations);
     if !no_figures {
-        let loaded = adrc_figures::load_run(dir)?;
-        let files = adrc_figures::render_run(&loaded, dir)?;
-        println!("  {} figures", files.len());
+        let figures = done
+            .files
+            .iter()
+            .filter(|f| f.extension().is_some_and(|e| e == "png"))
+            .count();
+        println!("  {figures} figures");
     }
     println!("  wrote {}", dir.display());
     Ok(())
@@ -118,8 +142,8 @@ fn run_one(config: &Config, law: Law, dir: &Path, no_figures: bool) -> Result<()
 
 fn compare(adrc: &Path, pd: &Path, out: &Path) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let a = adrc_figures::load_run(adrc)?;
-    let b = adrc_figures::load_run(pd)?;
+    let a = load_run(adrc)?;
+    let b = load_run(pd)?;
     let files = adrc_figures::render_comparison(&a, &b, out)?;
     for f in files {
         println!("wrote {}", f.display());
@@ -149,7 +173,8 @@ enum LawArg {
 }
 
 /// Runs the attitude-control scenario of the paper in one process (no IPC) and writes
-/// ticks.csv, summary.json, config.toml and the figures into a run directory.
+/// run.log, config.toml, and from the log ticks.csv, summary.json and the figures into a run
+/// directory.
 #[derive(Debug, Parser)]
 #[command(version, args_conflicts_with_subcommands = true)]
 struct Args {

@@ -4,12 +4,13 @@
 //! (Crazyflie inertia, the paper's ω_d, Γ_d and initial attitude, torque
 //! saturation) with a simple saturated PD law, plus — for `adrc` — a
 //! first-order stand-in for the ESO estimate that is fed forward. It is not
-//! the paper's controller, only plausible-looking data in the real format.
+//! the paper's controller, only plausible-looking data.
 
 #![allow(dead_code)]
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+use adrc_figures::{Run, RunInfo, Sample};
 
 type V3 = [f64; 3];
 type Q = [f64; 4];
@@ -68,19 +69,12 @@ pub fn disturbance(t: f64) -> V3 {
     ]
 }
 
-/// Header of the synthetic ticks.csv (the documented columns, plus one
-/// extra trailing column that the loader must ignore).
-pub const HEADER: &str = "tick,t,q0,q1,q2,q3,w1,w2,w3,qd0,qd1,qd2,qd3,wd1,wd2,wd3,\
-qe0,qe1,qe2,qe3,we1,we2,we3,torque1,torque2,torque3,zeta_hat1,zeta_hat2,zeta_hat3,\
-dist1,dist2,dist3,flags,zeta1,zeta2,zeta3,extra_debug";
-
 /// Actuator bounds Γ̄ [N·m].
 pub const LIMITS: V3 = [9.6e-3, 9.6e-3, 4.9e-3];
 
-/// Writes `ticks.csv` and `summary.json` for `law` ("adrc" or
-/// "quaternion-pd") into `dir`, simulating `duration` seconds at step `dt`.
-pub fn write_run(dir: &Path, law: &str, duration: f64, dt: f64) {
-    std::fs::create_dir_all(dir).expect("create run dir");
+/// A run of `law` ("adrc" or "quaternion-pd"), simulating `duration` seconds
+/// at step `dt`.
+pub fn synthetic_run(law: &str, duration: f64, dt: f64) -> Run {
     let adrc = law == "adrc";
     let j = [1.09e-5, 1.10e-5, 2.11e-5];
     let (kp, kd) = ([2.2e-3, 2.2e-3, 4.0e-3], [2.4e-4, 2.4e-4, 4.5e-4]);
@@ -90,9 +84,7 @@ pub fn write_run(dir: &Path, law: &str, duration: f64, dt: f64) {
     let mut zeta_hat: V3 = [0.0; 3];
     let steps = (duration / dt).round() as usize;
     let (mut ise_beta, mut ise_we) = (0.0, [0.0; 3]);
-    let mut csv = String::with_capacity(400 * (steps + 2));
-    csv.push_str(HEADER);
-    csv.push('\n');
+    let mut samples = Vec::with_capacity(steps + 1);
     for k in 0..=steps {
         let t = k as f64 * dt;
         let wd = [
@@ -124,25 +116,21 @@ pub fn write_run(dir: &Path, law: &str, duration: f64, dt: f64) {
             ise_we[i] += we[i] * we[i] * dt;
         }
         let zh = if adrc { zeta_hat } else { [0.0; 3] };
-        let _ = write!(csv, "{k},{t}");
-        for v in q
-            .iter()
-            .chain(&w)
-            .chain(&qd)
-            .chain(&wd)
-            .chain(&qe)
-            .chain(&we)
-        {
-            let _ = write!(csv, ",{v}");
-        }
-        for v in torque.iter().chain(&zh).chain(&dist) {
-            let _ = write!(csv, ",{v}");
-        }
-        let _ = write!(csv, ",{flags}");
-        for v in &zeta {
-            let _ = write!(csv, ",{v}");
-        }
-        csv.push_str(",0\n");
+        samples.push(Sample {
+            tick: k as u64,
+            t_s: t,
+            q,
+            w_rad_s: w,
+            qd,
+            wd_rad_s: wd,
+            qe,
+            we_rad_s: we,
+            torque_nm: torque,
+            zeta_hat_nm: zh,
+            dist_nm: dist,
+            zeta_nm: zeta,
+            flags,
+        });
 
         // Advance the plant, the desired attitude and the "ESO".
         for i in 0..3 {
@@ -153,19 +141,36 @@ pub fn write_run(dir: &Path, law: &str, duration: f64, dt: f64) {
         q = qstep(q, w, dt);
         qd = qstep(qd, wd, dt);
     }
-    std::fs::write(dir.join("ticks.csv"), csv).expect("write ticks.csv");
+    let info = RunInfo {
+        law: law.to_string(),
+        ticks: steps as u64 + 1,
+        period_s: dt,
+        ise_beta,
+        ise_omega_e: ise_we,
+        torque_limit_nm: LIMITS,
+    };
+    Run::from_samples(info, samples)
+}
+
+/// Writes a `summary.json` of `run` into `dir`, with fields the figures do
+/// not use beside those they do.
+pub fn write_summary(dir: &Path, run: &Run) {
+    std::fs::create_dir_all(dir).expect("create run dir");
     let summary = format!(
-        "{{\n  \"law\": \"{law}\",\n  \"ticks\": {},\n  \"period_s\": {dt},\n  \
-         \"ise_beta\": {ise_beta},\n  \"ise_omega_e\": [{}, {}, {}],\n  \
-         \"torque_limit_nm\": [{}, {}, {}],\n  \"git_rev\": \"synthetic\",\n  \
+        "{{\n  \"law\": \"{}\",\n  \"ticks\": {},\n  \"period_s\": {:?},\n  \
+         \"ise_beta\": {:?},\n  \"ise_omega_e\": [{:?}, {:?}, {:?}],\n  \
+         \"torque_limit_nm\": [{:?}, {:?}, {:?}],\n  \"git_rev\": \"synthetic\",\n  \
          \"observer\": {{ \"bandwidth\": 60.0 }}\n}}\n",
-        steps + 1,
-        ise_we[0],
-        ise_we[1],
-        ise_we[2],
-        LIMITS[0],
-        LIMITS[1],
-        LIMITS[2],
+        run.law,
+        run.ticks,
+        run.period_s,
+        run.ise_beta,
+        run.ise_omega_e[0],
+        run.ise_omega_e[1],
+        run.ise_omega_e[2],
+        run.torque_limit_nm[0],
+        run.torque_limit_nm[1],
+        run.torque_limit_nm[2],
     );
     std::fs::write(dir.join("summary.json"), summary).expect("write summary.json");
 }

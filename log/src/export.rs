@@ -1,0 +1,277 @@
+//! The files of a run directory, from its run log: the one place they are produced, for the
+//! monitor's runs (it runs `adrc-log export` at the end) and for `sim` (in-process) alike.
+//!
+//! From the replay ([`crate::replay`]) it writes, each atomically (temporary file + rename):
+//! * `ticks.csv`: every row ([`crate::ticks_csv`]);
+//! * `timing.csv` and the `.hgrm` latency histograms — multi-process logs only: an in-process
+//!   log ([`Origin::InProcess`], every receive stamp 0) has no timing to show;
+//! * `summary.json`: [`Recorder::summary`](adrc_monitor::live::Recorder::summary), except
+//!   - its `faults`, taken from the live monitor's fault record (`monitor-state.json`) when
+//!     the run directory has one: losses by silence or by a dead node, and restarts, were seen
+//!     on the wall clock and on the nodes' liveness, which the log does not hold; only the
+//!     run counters in it come from the replay. Without the file (or when it cannot be read)
+//!     the replay's own fault detector, fed by the data alone, gives them, with a warning;
+//!   - for an in-process log, the fields `sim` has always written (those of
+//!     [`SummaryBuilder`](adrc_monitor::summary::SummaryBuilder)) and none of the monitor's
+//!     (`latency_ns`, `mode`, timing, faults, ...), so nothing downstream of `sim` changes;
+//! * the figures (Figures 3–6 of the run), unless asked not to, and only when there are rows.
+//!
+//! `summary.json` is written after the CSV files and the histograms: its presence says the
+//! others are complete.
+
+use std::path::{Path, PathBuf};
+
+use adrc_figures::FigureError;
+use adrc_monitor::faults::{FaultDetector, Faults, RunCounters};
+use adrc_monitor::handover::{Handover, STATE_FILE};
+use adrc_monitor::output::{write_summary, SUMMARY_FILE};
+use adrc_monitor::summary::Summary;
+
+use crate::figures::figure_run;
+use crate::files::{write_atomically, WriteError};
+use crate::replay::{replay, LogEnd, Origin, Replay, ReplayError, RUN_LOG_FILE};
+use crate::ticks_csv::{write_ticks, TICKS_FILE};
+use crate::timing_csv::{write_timing, TIMING_FILE};
+
+/// What to write besides the data files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Options {
+    /// Draw the figures.
+    pub figures: bool,
+}
+
+impl Default for Options {
+    fn default() -> Options {
+        Options { figures: true }
+    }
+}
+
+/// What an export did.
+#[derive(Debug, Clone)]
+pub struct Export {
+    /// The run directory.
+    pub dir: PathBuf,
+    /// The summary written as `summary.json`.
+    pub summary: Summary,
+    /// Who wrote the log.
+    pub origin: Origin,
+    /// How far the log was read (damage: [`LogEnd::dropped`]).
+    pub log: LogEnd,
+    /// The files written, in the order written.
+    pub files: Vec<PathBuf>,
+    /// What the caller should tell the user (a missing fault record, no figures drawn).
+    pub warnings: Vec<String>,
+}
+
+/// Why an export failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// The log could not be replayed.
+    #[error(transparent)]
+    Replay(#[from] ReplayError),
+    /// A file could not be written.
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    /// The figures could not be drawn (the other files are written).
+    #[error("cannot draw the figures into {}: {source}", dir.display())]
+    Figures {
+        /// The run directory.
+        dir: PathBuf,
+        /// Why.
+        #[source]
+        source: FigureError,
+    },
+}
+
+/// Exports the run log of the run directory `dir` (`dir/run.log`) into `dir` (see the module
+/// documentation).
+///
+/// # Errors
+/// [`ExportError`]; a damaged log is no error as long as a sample could be read (see
+/// [`Export::log`]).
+pub fn export(dir: &Path, options: Options) -> Result<Export, ExportError> {
+    let replay = replay(&dir.join(RUN_LOG_FILE))?;
+    let (summary, mut warnings) = summarise(dir, &replay);
+    let mut files = Vec::new();
+    let ticks = dir.join(TICKS_FILE);
+    write_ticks(&ticks, replay.rows.iter().map(|r| &r.record))?;
+    files.push(ticks);
+    if replay.origin == Origin::MultiProcess {
+        let timing = dir.join(TIMING_FILE);
+        write_timing(&timing, replay.rows.iter().map(|r| &r.timing))?;
+        files.push(timing);
+        for (name, hist) in replay.recorder.histograms().files() {
+            let path = dir.join(name);
+            write_atomically(&path, |w| hist.write_percentile_distribution(w, 1000.0))?;
+            files.push(path);
+        }
+    }
+    files.push(write_summary_file(dir, &summary)?);
+    if options.figures {
+        if replay.rows.is_empty() {
+            warnings.push("no rows: no figures drawn".to_string());
+        } else {
+            let run = figure_run(replay.rows.iter().map(|r| &r.record), &summary);
+            let drawn =
+                adrc_figures::render_run(&run, dir).map_err(|source| ExportError::Figures {
+                    dir: dir.to_path_buf(),
+                    source,
+                })?;
+            files.extend(drawn);
+        }
+    }
+    Ok(Export {
+        dir: dir.to_path_buf(),
+        summary,
+        origin: replay.origin,
+        log: replay.log,
+        files,
+        warnings,
+    })
+}
+
+/// Replays the run log of `dir` and writes only `dir/summary.json` (a summary redone, e.g.
+/// after the fault record changed).
+///
+/// # Errors
+/// As [`export`].
+pub fn export_summary(dir: &Path) -> Result<Export, ExportError> {
+    let replay = replay(&dir.join(RUN_LOG_FILE))?;
+    let (summary, warnings) = summarise(dir, &replay);
+    let files = vec![write_summary_file(dir, &summary)?];
+    Ok(Export {
+        dir: dir.to_path_buf(),
+        summary,
+        origin: replay.origin,
+        log: replay.log,
+        files,
+        warnings,
+    })
+}
+
+fn write_summary_file(dir: &Path, summary: &Summary) -> Result<PathBuf, WriteError> {
+    let path = dir.join(SUMMARY_FILE);
+    write_summary(dir, summary).map_err(|source| WriteError {
+        path: path.clone(),
+        source,
+    })?;
+    Ok(path)
+}
+
+/// The summary of `replay`, with the fault record of `dir` for a multi-process log, and the
+/// warnings about it.
+fn summarise(dir: &Path, replay: &Replay) -> (Summary, Vec<String>) {
+    let summary = replay.recorder.summary();
+    if replay.origin == Origin::InProcess {
+        return (in_process(summary), Vec::new());
+    }
+    let (handover, warning) = match Handover::read(dir) {
+        Ok(Some(h)) => (Some(h), None),
+        Ok(None) => (
+            None,
+            Some(format!(
+                "no {STATE_FILE} in {}: the summary's faults are what the samples alone show \
+                 (no losses by silence or by a dead node, no restarts seen by liveness)",
+                dir.display()
+            )),
+        ),
+        Err(e) => (
+            None,
+            Some(format!(
+                "{e}; the summary's faults are what the samples alone show"
+            )),
+        ),
+    };
+    (
+        summary_with_faults(replay, summary, handover.as_ref()),
+        warning.into_iter().collect(),
+    )
+}
+
+/// `summary` with its faults from `handover` (the live monitor's record) when there is one.
+fn summary_with_faults(
+    replay: &Replay,
+    mut summary: Summary,
+    handover: Option<&Handover>,
+) -> Summary {
+    if let Some(h) = handover {
+        summary.faults = Some(faults_of(replay, &summary, h));
+    }
+    summary
+}
+
+/// The `faults` of a run whose live monitor left `handover`: its episodes and restarts, the
+/// counters of `summary`. Through the monitor's own [`FaultDetector`] (restored from the
+/// record, fed nothing), so that the record becomes `faults` exactly as it would have live.
+fn faults_of(replay: &Replay, summary: &Summary, handover: &Handover) -> Faults {
+    let mut detector = FaultDetector::new(&replay.config);
+    detector.restore(&handover.faults, None);
+    detector.faults(RunCounters {
+        deadline_misses: summary.deadline_misses,
+        failsafe_ticks: summary.failsafe_ticks,
+        degraded_ticks: summary.degraded_ticks,
+        ticks_without_torque: summary.ticks_without_torque.unwrap_or(0),
+    })
+}
+
+/// The summary of an in-process run: the fields `sim` writes (those a `SummaryBuilder` fills),
+/// none of the monitor's. Spelled out field by field, so that a field added to `Summary` must
+/// be sorted into one kind or the other here.
+fn in_process(s: Summary) -> Summary {
+    let Summary {
+        law,
+        ticks,
+        period_s,
+        ise_beta,
+        ise_omega_e,
+        qv_norm_final,
+        qv_norm_at_0_5s,
+        max_abs_torque_nm,
+        torque_limit_nm,
+        torque_bound_violations,
+        deadline_misses,
+        failsafe_ticks,
+        degraded_ticks,
+        rejected_samples,
+        latency_ns: _,
+        mode: _,
+        ticks_without_torque: _,
+        lost_ticks: _,
+        applied_torque_violations: _,
+        plant_restarts: _,
+        schedule_slips: _,
+        unmatched_torques: _,
+        tick_rate_hz: _,
+        rejected_by: _,
+        timing_ns: _,
+        faults: _,
+    } = s;
+    Summary {
+        law,
+        ticks,
+        period_s,
+        ise_beta,
+        ise_omega_e,
+        qv_norm_final,
+        qv_norm_at_0_5s,
+        max_abs_torque_nm,
+        torque_limit_nm,
+        torque_bound_violations,
+        deadline_misses,
+        failsafe_ticks,
+        degraded_ticks,
+        rejected_samples,
+        latency_ns: None,
+        mode: None,
+        ticks_without_torque: None,
+        lost_ticks: None,
+        applied_torque_violations: None,
+        plant_restarts: None,
+        schedule_slips: None,
+        unmatched_torques: None,
+        tick_rate_hz: None,
+        rejected_by: None,
+        timing_ns: None,
+        faults: None,
+    }
+}
