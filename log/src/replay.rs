@@ -16,10 +16,14 @@
 //!
 //! A log is read up to its first invalid record ([`adrc_runlog::End`]); what follows is
 //! reported in [`LogEnd`], never read. Nothing here panics on a damaged or foreign file: every
-//! problem is a [`ReplayError`] or a [`LogEnd`] that says what was dropped.
+//! problem is a [`ReplayError`] or a [`LogEnd`] that says what was dropped. Valid records of
+//! absurd content (ticks or time stamps near `u64::MAX`) can overflow the recorder's unchecked
+//! arithmetic in a debug build; that panic is caught and reported as
+//! [`ReplayError::Recorder`], naming the record.
 
 use std::fs::File;
 use std::io::{self, Read, Seek, SeekFrom};
+use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
 
 use adrc_common::config::{Config, ConfigError};
@@ -129,6 +133,20 @@ pub enum ReplayError {
         /// Where the records ended.
         end: End,
     },
+    /// The monitor's recorder failed on a record (a defect of `adrc_monitor::live` that such a
+    /// record exposes; the live monitor would have failed on it too).
+    #[error(
+        "{}: the monitor's recorder failed at record {record}: {message}",
+        path.display()
+    )]
+    Recorder {
+        /// The file.
+        path: PathBuf,
+        /// Records read when it failed (the one it failed on is the last of them).
+        record: u64,
+        /// The panic's message.
+        message: String,
+    },
     /// The bytes after the end could not be read (to say how many were dropped).
     #[error("cannot read {}: {source}", path.display())]
     Io {
@@ -194,33 +212,22 @@ pub fn replay(path: &Path) -> Result<Replay, ReplayError> {
             path: path.to_path_buf(),
             source,
         })?;
-    let mut rec = Recorder::new(&config);
-    let mut drain = Drain::default();
-    let mut rows = Vec::new();
-    let (mut records, mut samples) = (0u64, 0u64);
-    let mut stamped = false;
-    let mut iter = log.records();
-    for record in iter.by_ref() {
-        records += 1;
-        stamped |= record.receive_ns() != 0;
-        match record {
-            Record::State { sample, .. } => drain.states.push(sample),
-            Record::Torque { sample, .. } => drain.torques.push(sample),
-            Record::Estimate { sample, .. } => drain.estimates.push(sample),
-            Record::Drain { .. } => {
-                decide(&mut rec, &mut drain, &mut rows);
-                continue;
-            }
-        }
-        samples += 1;
-    }
-    // Received after the last mark: the monitor never decided on them; they are data all the
-    // same.
-    decide(&mut rec, &mut drain, &mut rows);
-    rows.extend(rec.finish());
-    let end = iter.end().unwrap_or(End::Clean {
-        offset: log.file_bytes(),
-    });
+    let mut read = Progress::default();
+    // The recorder is the monitor's code, fed data from other processes: should a record it
+    // was not written for make it panic (an arithmetic overflow on an absurd tick, say), the
+    // replay reports that record instead of dying.
+    let decided =
+        std::panic::catch_unwind(AssertUnwindSafe(|| decide_all(&log, &config, &mut read)));
+    let (rec, rows, end) = decided.map_err(|panic| ReplayError::Recorder {
+        path: path.to_path_buf(),
+        record: read.records,
+        message: panic_message(panic.as_ref()),
+    })?;
+    let Progress {
+        records,
+        samples,
+        stamped,
+    } = read;
     if samples == 0 {
         return Err(ReplayError::NoSamples {
             path: path.to_path_buf(),
@@ -249,6 +256,55 @@ pub fn replay(path: &Path) -> Result<Replay, ReplayError> {
             unread_bytes,
         },
     })
+}
+
+/// How far the records have been read.
+#[derive(Debug, Default)]
+struct Progress {
+    records: u64,
+    samples: u64,
+    /// Some record has a receive stamp.
+    stamped: bool,
+}
+
+/// Every record of `log` through a recorder of `config`, drain by drain: the recorder after
+/// `finish`, the rows, where the records ended.
+fn decide_all(log: &RunLog, config: &Config, read: &mut Progress) -> (Recorder, Vec<LiveRow>, End) {
+    let mut rec = Recorder::new(config);
+    let mut drain = Drain::default();
+    let mut rows = Vec::new();
+    let mut iter = log.records();
+    for record in iter.by_ref() {
+        read.records += 1;
+        read.stamped |= record.receive_ns() != 0;
+        match record {
+            Record::State { sample, .. } => drain.states.push(sample),
+            Record::Torque { sample, .. } => drain.torques.push(sample),
+            Record::Estimate { sample, .. } => drain.estimates.push(sample),
+            Record::Drain { .. } => {
+                decide(&mut rec, &mut drain, &mut rows);
+                continue;
+            }
+        }
+        read.samples += 1;
+    }
+    // Received after the last mark: the monitor never decided on them; they are data all the
+    // same.
+    decide(&mut rec, &mut drain, &mut rows);
+    rows.extend(rec.finish());
+    let end = iter.end().unwrap_or(End::Clean {
+        offset: log.file_bytes(),
+    });
+    (rec, rows, end)
+}
+
+/// The text of a panic's payload.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".to_string())
 }
 
 /// One drain decided, as the monitor does after each.
