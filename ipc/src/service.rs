@@ -270,7 +270,10 @@ impl LoopNode {
             .max_publishers(2)
             .max_subscribers(6)
             .max_nodes(12)
-            .history_size(0)
+            // Every publisher keeps its last `monitor_buffer_ticks` samples, so that a monitor
+            // that restarts gets what it missed while it was gone (`catch_up_inbox`); the
+            // loop's own subscribers ask for none (`inbox`).
+            .history_size(self.buffer)
             .subscriber_max_buffer_size(self.buffer)
             .subscriber_max_borrowed_samples(2)
             // A stalled subscriber (a frozen monitor) must never block a publisher: the oldest
@@ -332,7 +335,9 @@ impl LoopNode {
     }
 
     /// The subscribing end of `stream`, queueing up to `buffer` samples (1 = newest only);
-    /// `listen` attaches an event listener for the block/hybrid strategies.
+    /// `listen` attaches an event listener for the block/hybrid strategies. It receives only
+    /// samples published after it connected: a restarted controller must not answer States
+    /// from before its start.
     pub fn inbox<T>(
         &self,
         stream: Stream,
@@ -342,6 +347,31 @@ impl LoopNode {
     where
         T: Debug + Copy + ZeroCopySend + 'static,
     {
+        self.subscribe(stream, buffer, 0, listen)
+    }
+
+    /// Like [`Self::inbox`] with `buffer` = `runtime.monitor_buffer_ticks`, but it first
+    /// receives each publisher's history: the last `monitor_buffer_ticks` samples it
+    /// published, delivered when the publisher next publishes. For the recorder: a monitor
+    /// back within that many ticks misses no sample (it drops those it already has).
+    pub fn catch_up_inbox<T>(&self, stream: Stream) -> Result<Inbox<T>, IpcError>
+    where
+        T: Debug + Copy + ZeroCopySend + 'static,
+    {
+        self.subscribe(stream, self.buffer, self.buffer, false)
+    }
+
+    fn subscribe<T>(
+        &self,
+        stream: Stream,
+        buffer: usize,
+        history: usize,
+        listen: bool,
+    ) -> Result<Inbox<T>, IpcError>
+    where
+        T: Debug + Copy + ZeroCopySend + 'static,
+    {
+        let buffer = buffer.clamp(1, self.buffer);
         let service = self.open_stream::<T>(stream)?;
         // Named after the role, so that a publisher can tell which roles listen
         // (`Outbox::missing_subscribers`) rather than only how many ports do.
@@ -349,7 +379,8 @@ impl LoopNode {
         let subscriber = service
             .subscriber_builder()
             .name(&port_name)
-            .buffer_size(buffer.clamp(1, self.buffer))
+            .buffer_size(buffer)
+            .history_request(history.min(buffer))
             .create()
             .map_err(|e| iox(format!("creating the {} subscriber", stream.name()), e))?;
         let listener = if listen {

@@ -1,5 +1,7 @@
 //! The monitor's library: what is recorded and checked on every tick, independent of IPC.
 //!
+//! * [`capture`]: the hot path, every sample into the run log (`run.log`), de-duplicated when
+//!   a monitor continues a run;
 //! * [`record`]: one [`record::TickRecord`] per tick, built from `State(k)` and `Torque(k)`,
 //!   and the `ticks.csv` writer (deterministic signals only: in-process and lockstep runs
 //!   produce the same bytes);
@@ -17,6 +19,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod capture;
 pub mod faults;
 pub mod handover;
 pub mod ise;

@@ -1,17 +1,19 @@
 //! `monitor`: records a multi-process run. It drains the State, Torque and Estimate queues on a
-//! timer (it never wakes per sample, so it never slows the loop), joins them with
-//! [`adrc_monitor::live::Recorder`], appends `ticks.csv` and `timing.csv` as it goes, publishes
-//! its progress (lockstep flow control) and, at the end of the run or on SIGINT/SIGTERM, writes
-//! `summary.json`, the latency histograms and the figures.
+//! timer (it never wakes per sample, so it never slows the loop), appends every sample to the
+//! run log `run.log` ([`adrc_monitor::capture`]: raw records in a memory-mapped file, no text),
+//! keeps the live bookkeeping ([`adrc_monitor::live::Recorder`]: the status line, the torque
+//! bounds, the fault detector), publishes its progress (lockstep flow control) and, at the end
+//! of the run or on SIGINT/SIGTERM, runs `adrc-log export` on the run directory, which writes
+//! `ticks.csv`, `timing.csv`, the histograms, `summary.json` and the figures from the log.
 //!
 //! It also watches the other processes ([`adrc_monitor::faults`]): after every drain it checks
 //! the plant's silence against CLOCK_MONOTONIC, every [`LIVENESS_INTERVAL`] it reads which
 //! iceoryx2 nodes are alive, and it prints one line on stderr at each loss and recovery.
 //!
-//! A monitor started on a run directory that already holds logs continues them: it reads the
-//! rows back into its summary and takes over its predecessor's fault record
-//! ([`adrc_monitor::handover`], `monitor-state.json`, which every monitor rewrites after each
-//! flush of the logs).
+//! A monitor started on a run directory that already holds a run log continues it: the
+//! publishers' history gives it the samples it missed, of which it appends those the log does
+//! not have, and it takes over its predecessor's fault record ([`adrc_monitor::handover`],
+//! `monitor-state.json`, rewritten at each event and every status interval).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -22,18 +24,20 @@ use adrc_ipc::clock::monotonic_ns;
 use adrc_ipc::service::{liveness, Liveness, Progress, Stream};
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
+use adrc_monitor::capture::{Capture, Resumed, RUN_LOG_FILE};
 use adrc_monitor::handover::{Handover, STATE_FILE};
-use adrc_monitor::live::{
-    last_row, replay_run_logs, report, status_line, Drain, EarlierLogs, Recorder, RunLogs,
-};
-use adrc_monitor::output::{self, TICKS_FILE};
+use adrc_monitor::live::{status_line, Drain, Recorder};
+use adrc_monitor::output;
 use anyhow::{Context, Result};
 use clap::Parser;
 
-/// Polls the END_OF_RUN State's row may wait for its Torque before it is written without one.
-const END_OF_RUN_GRACE_POLLS: u32 = 50;
-/// Longest time rows stay in the write buffers (a SIGKILL loses at most this much).
-const MAX_FLUSH_INTERVAL_S: f64 = 0.25;
+/// How long the END_OF_RUN State's row may wait for its Torque before it is written without
+/// one (time, not polls: a lockstep monitor polls every few microseconds).
+const END_OF_RUN_GRACE: Duration = Duration::from_millis(100);
+/// Longest time the fault counts in `monitor-state.json` lag the live ones.
+const MAX_HANDOVER_INTERVAL_S: f64 = 0.25;
+/// How often the run log is written to the disk (`fdatasync`, off the hot path).
+const SYNC_INTERVAL: Duration = Duration::from_secs(1);
 /// How often the nodes' liveness is read (it costs ~0.2 ms).
 const LIVENESS_INTERVAL: Duration = Duration::from_millis(100);
 
@@ -52,72 +56,72 @@ fn run(args: &Args) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     output::write_config(out, &config).context("writing config.toml")?;
     warn_all("monitor", &sched::apply(&rt.monitor));
-    let depth = rt.monitor_buffer_ticks as usize;
     // Subscribed in reverse order of the loop, so that every State received has its Torque
     // received too, and every Torque the Estimate it used (a monitor joining a running loop).
-    let estimates = node.inbox::<Estimate>(Stream::Estimate, depth, false)?;
-    let torques = node.inbox::<Torque>(Stream::Torque, depth, false)?;
-    let states = node.inbox::<State>(Stream::State, depth, false)?;
+    // Each with the publishers' history: a monitor continuing a run gets what it missed.
+    let estimates = node.catch_up_inbox::<Estimate>(Stream::Estimate)?;
+    let torques = node.catch_up_inbox::<Torque>(Stream::Torque)?;
+    let states = node.catch_up_inbox::<State>(Stream::State)?;
     let progress = node.outbox::<Progress>(Stream::Progress, false)?;
 
-    let (mut logs, resumed) =
-        RunLogs::open(out).with_context(|| format!("cannot open the logs in {}", out.display()))?;
+    let (mut capture, resumed) = Capture::open(out, &config, monotonic_ns())
+        .with_context(|| format!("cannot record into {}", out.join(RUN_LOG_FILE).display()))?;
+    capture
+        .sync_every(SYNC_INTERVAL)
+        .context("starting the run log's sync thread")?;
     let mut rec = Recorder::new(&config);
-    // A restarted monitor reads its predecessor's rows back into the summary, in the background:
-    // a long run's file takes seconds, longer than the queues hold the live samples.
-    let mut earlier: Option<std::thread::JoinHandle<Result<(Recorder, u64, Duration)>>> = None;
-    if resumed {
-        let lens = EarlierLogs::measure(out)
-            .with_context(|| format!("cannot read the logs in {}", out.display()))?;
-        let ticks = out.join(TICKS_FILE);
-        let last = last_row(&ticks).with_context(|| format!("cannot read {}", ticks.display()))?;
+    if let Some(r) = &resumed {
+        let last = r.last_state.map(|(_, tick, t_s)| (tick, t_s));
         // Before anything else reaches the fault detector: the episodes come first.
         match Handover::read(out) {
             Ok(Some(h)) => rec.take_over(&h, last),
             Ok(None) => eprintln!(
                 "monitor: warning: no {STATE_FILE} in {}: the earlier monitor's fault episodes \
-                 and own rejections are not in this summary",
+                 are not in this summary",
                 out.display()
             ),
             // History is worth less than recording on: say so, and record.
             Err(e) => eprintln!(
-                "monitor: warning: {e}; the earlier monitor's fault episodes and own \
-                 rejections are not in this summary"
+                "monitor: warning: {e}; the earlier monitor's fault episodes are not in this \
+                 summary"
             ),
         }
-        // It was gone from the file's last tick on.
+        // It was gone from the log's last tick on.
         if let Some((tick, t_s)) = last {
             rec.resume_after(tick);
             rec.faults_mut().monitor_restarted(tick, t_s);
         }
-        eprintln!(
-            "monitor: warning: continuing the logs already in {}; reading the earlier rows \
-             back into the summary",
-            out.display()
-        );
-        let (dir, cfg) = (out.clone(), config.clone());
-        earlier = Some(std::thread::spawn(move || {
-            if let Some(w) = sched::background_thread() {
-                eprintln!("monitor: warning: {w}");
+        let torn = match r.end {
+            adrc_runlog::End::TornTail { offset, .. } => {
+                format!(" (its last record, at byte {offset}, was torn: overwritten)")
             }
-            let started = Instant::now();
-            let mut e = Recorder::new(&cfg);
-            let n = replay_run_logs(&dir, lens, &mut e)
-                .with_context(|| format!("cannot read the logs in {}", dir.display()))?;
-            Ok((e, n, started.elapsed()))
-        }));
+            _ => String::new(),
+        };
+        eprintln!(
+            "monitor: continuing {} after {} records{torn}, last State {}; the samples it \
+             already has are dropped from the publishers' history",
+            capture.path().display(),
+            r.records,
+            r.last_state.map_or("none".to_string(), |(e, k, _)| format!(
+                "epoch {e} tick {k}"
+            )),
+        );
     }
     let poll = Duration::from_millis(rt.monitor_poll_ms);
     let status_every = Duration::from_secs_f64(rt.status_interval_s);
-    let flush_every = Duration::from_secs_f64(rt.status_interval_s.min(MAX_FLUSH_INTERVAL_S));
-    let (mut last_status, mut last_flush) = (Instant::now(), Instant::now());
+    let handover_every = Duration::from_secs_f64(rt.status_interval_s.min(MAX_HANDOVER_INTERVAL_S));
+    let (mut last_status, mut last_handover) = (Instant::now(), Instant::now());
     let mut last_liveness: Option<Instant> = None;
     let mut alive = Err("not read yet".to_string());
-    // Rows read back from an earlier monitor are not part of this one's rate.
     let mut rows_at_status = rec.rows();
-    let mut grace = 0;
+    let mut end_of_run_seen: Option<Instant> = None;
     let mut batch = Drain::default();
-    // Written now, so that a monitor killed before its first flush still leaves its gap (and
+    let mut append_error: Option<adrc_runlog::RunLogError> = None;
+    let mut sent: Option<(u64, u64)> = None;
+    let lockstep = rt.mode == adrc_common::config::Mode::Lockstep;
+    let mut last_sample_ns = 0;
+    let mut gap_reported = resumed.is_none();
+    // Written now, so that a monitor killed before its first event still leaves its gap (and
     // whatever it took over) to the next one.
     let mut handover = HandoverFile::default();
     handover.write_if_changed(out, &rec);
@@ -127,15 +131,51 @@ fn run(args: &Args) -> Result<()> {
             break Ok(());
         }
         // State, then Torque, then Estimate: what a row needs is in hand when it is decided.
-        let drained = (|| -> Result<(), adrc_ipc::IpcError> {
-            states.drain(|s| batch.states.push(s))?;
-            torques.drain(|t| batch.torques.push(t))?;
-            estimates.drain(|e| batch.estimates.push(e))?;
+        // Each sample goes into the run log as it is taken from its queue; the live
+        // bookkeeping (status, bounds, faults) works on the same samples after the drain.
+        let now_ns = monotonic_ns();
+        let drained = (|| -> Result<()> {
+            states.drain(|s| {
+                if capture.state(&s, now_ns).unwrap_or_else(|e| {
+                    append_error.get_or_insert(e);
+                    false
+                }) {
+                    batch.states.push(s);
+                }
+            })?;
+            torques.drain(|t| {
+                if capture.torque(&t, now_ns).unwrap_or_else(|e| {
+                    append_error.get_or_insert(e);
+                    false
+                }) {
+                    batch.torques.push(t);
+                }
+            })?;
+            estimates.drain(|e| {
+                if capture.estimate(&e, now_ns).unwrap_or_else(|err| {
+                    append_error.get_or_insert(err);
+                    false
+                }) {
+                    batch.estimates.push(e);
+                }
+            })?;
+            capture.end_drain(now_ns)?;
             Ok(())
         })();
         if let Err(e) = drained {
-            break Err(anyhow::Error::new(e).context("receiving samples"));
+            break Err(e.context("receiving samples"));
         }
+        if let Some(e) = append_error.take() {
+            break Err(anyhow::Error::new(e).context("appending to the run log"));
+        }
+        if !gap_reported {
+            if let (Some(r), Some(s)) = (&resumed, batch.states.first()) {
+                gap_reported = true;
+                report_gap(r, s, rt.monitor_buffer_ticks);
+            }
+        }
+        let batch_was_empty =
+            batch.states.is_empty() && batch.torques.is_empty() && batch.estimates.is_empty();
         rec.on_drain(&mut batch);
         rec.faults_mut().check_silence(monotonic_ns());
         if last_liveness.is_none_or(|t| t.elapsed() >= LIVENESS_INTERVAL) {
@@ -145,46 +185,30 @@ fn run(args: &Args) -> Result<()> {
                 rec.faults_mut().on_liveness(l, monotonic_ns());
             }
         }
-        if earlier
-            .as_ref()
-            .is_some_and(std::thread::JoinHandle::is_finished)
+        // The rows themselves are the export's (from the log); live, only what they feed.
+        rec.poll();
+        if rec.end_of_run_pending()
+            && end_of_run_seen.get_or_insert_with(Instant::now).elapsed() > END_OF_RUN_GRACE
         {
-            if let Err(e) = merge_earlier(&mut rec, earlier.take()) {
-                break Err(e);
-            }
-        }
-        let mut rows = rec.poll();
-        if rec.end_of_run_pending() {
-            grace += 1;
-            if grace > END_OF_RUN_GRACE_POLLS {
-                rows.extend(rec.finish());
-            }
+            rec.finish();
         }
         let events = rec.take_fault_events();
         for event in &events {
             eprintln!("monitor: {event}");
         }
-        if let Err(e) = logs.write(&rows) {
-            break Err(anyhow::Error::new(e).context("writing ticks.csv/timing.csv"));
-        }
-        if let Some((epoch, tick)) = rec.last_written() {
+        if let Some((epoch, tick)) = capture.last_state().filter(|&p| Some(p) != sent) {
             if let Err(e) = progress.send(&Progress { epoch, tick }) {
                 break Err(anyhow::Error::new(e).context("publishing progress"));
             }
+            sent = Some((epoch, tick));
         }
         if rec.end_of_run_written() {
             break Ok(());
         }
-        let flush = last_flush.elapsed() >= flush_every;
-        if flush {
-            last_flush = Instant::now();
-            if let Err(e) = logs.flush() {
-                break Err(anyhow::Error::new(e).context("writing ticks.csv/timing.csv"));
-            }
-        }
-        // The rows reach the file every few ticks (whenever the write buffer fills); the fault
-        // record must not lag them by a flush interval, so it is written at each event too.
-        if flush || !events.is_empty() {
+        // The fault record must not lag the log, which has every sample at once: written at
+        // each event, and every status interval for the counts.
+        if !events.is_empty() || last_handover.elapsed() >= handover_every {
+            last_handover = Instant::now();
             handover.write_if_changed(out, &rec);
         }
         if last_status.elapsed() >= status_every {
@@ -194,58 +218,90 @@ fn run(args: &Args) -> Result<()> {
             rows_at_status = rec.rows();
             eprintln!("monitor: {}", status_line(&rec, rate, &alive_names(&alive)));
         }
-        std::thread::sleep(poll);
+        if !batch_was_empty {
+            last_sample_ns = now_ns;
+        }
+        // Lockstep runs flat out: a drain every few ticks, yielding the CPU between drains,
+        // keeps each drain short, so that the observer beside the monitor is never held up by
+        // a long one (a timer's drain of hundreds of ticks would show in the latency tail).
+        // Realtime, and a lockstep loop gone quiet, drain on the timer.
+        if lockstep && now_ns.saturating_sub(last_sample_ns) < adrc_ipc::channel::IDLE_AFTER_NS {
+            sched::yield_now();
+        } else {
+            std::thread::sleep(poll);
+        }
     };
 
-    let outcome = outcome.and(merge_earlier(&mut rec, earlier.take()));
-    // Finalise whatever happened: every row the monitor holds is written.
-    logs.write(&rec.finish())
-        .and_then(|()| logs.flush())
-        .context("writing ticks.csv/timing.csv")?;
+    // Finalise whatever happened: the fault record, then the log on the disk, then the files.
+    rec.finish();
     for event in rec.take_fault_events() {
         eprintln!("monitor: {event}");
     }
-    drop(logs);
     handover.write_if_changed(out, &rec);
-    let summary = rec.summary();
-    output::write_summary(out, &summary).context("writing summary.json")?;
-    rec.histograms()
-        .write_files(out)
-        .context("writing the latency histograms")?;
+    let log_bytes = capture.used_bytes();
+    capture
+        .sync()
+        .with_context(|| format!("writing {} to the disk", capture.path().display()))?;
+    drop(capture);
     if rec.states_received() == 0 {
         eprintln!(
-            "monitor: warning: no State received on prefix {:?}; wrote an empty run",
+            "monitor: warning: no State received on prefix {:?}; nothing to export",
             node.prefix()
         );
-    }
-    print!("{}", report(&summary));
-    println!("  wrote {}", out.display());
-    if !args.no_figures && summary.ticks > 0 {
-        match adrc_figures::load_run(out).and_then(|run| adrc_figures::render_run(&run, out)) {
-            Ok(files) => println!("  {} figures", files.len()),
-            Err(e) => eprintln!("monitor: warning: no figures: {e}"),
-        }
+    } else {
+        eprintln!("monitor: recorded {log_bytes} bytes; exporting");
+        export(out, args.no_figures)?;
     }
     drop((states, torques, estimates, progress));
     drop(node);
     outcome
 }
 
-/// Waits for the read-back of an earlier monitor's rows (if any) and merges it into `rec`.
-fn merge_earlier(
-    rec: &mut Recorder,
-    earlier: Option<std::thread::JoinHandle<Result<(Recorder, u64, Duration)>>>,
-) -> Result<()> {
-    let Some(handle) = earlier else {
-        return Ok(());
+/// Says how many ticks no monitor recorded while this one was starting: the history of the
+/// publishers covers `history_ticks`; what it did not reach is lost.
+fn report_gap(resumed: &Resumed, first: &State, history_ticks: u64) {
+    let Some((epoch, tick, _)) = resumed.last_state else {
+        return;
     };
-    let (e, n, took) = handle
-        .join()
-        .map_err(|_| anyhow::anyhow!("reading the earlier rows back panicked"))??;
-    rec.merge_earlier(&e);
-    eprintln!(
-        "monitor: read {n} earlier rows back into the summary in {:.1} ms",
-        took.as_secs_f64() * 1e3
+    let (e, k) = (first.header.epoch, first.header.tick);
+    if e == epoch && k > tick + 1 {
+        eprintln!(
+            "monitor: warning: ticks {}..={} of epoch {e} were lost: no monitor ran and the \
+             publishers' history ({history_ticks} samples) no longer held them",
+            tick + 1,
+            k - 1
+        );
+    } else if e == epoch && k == tick + 1 {
+        eprintln!("monitor: no tick lost while no monitor ran (the history covered the gap)");
+    }
+}
+
+/// Runs `adrc-log export` on the run directory (the binary beside this one): the run's
+/// ticks.csv, timing.csv, histograms, summary.json and figures come from the log, in a
+/// process of their own (the figures cost seconds of CPU and a renderer the monitor need not
+/// link).
+fn export(out: &Path, no_figures: bool) -> Result<()> {
+    let exe = std::env::current_exe().context("finding the monitor's own executable")?;
+    let tool = exe.with_file_name("adrc-log");
+    let mut cmd = std::process::Command::new(&tool);
+    cmd.arg("export");
+    if no_figures {
+        cmd.arg("--no-figures");
+    }
+    cmd.arg(out);
+    let status = cmd.status().with_context(|| {
+        format!(
+            "cannot run {} (build it with cargo build --release -p adrc-log); the run log is \
+             complete: export it with `adrc-log export {}`",
+            tool.display(),
+            out.display()
+        )
+    })?;
+    anyhow::ensure!(
+        status.success(),
+        "`{} export {}` failed ({status}); the run log is kept",
+        tool.display(),
+        out.display()
     );
     Ok(())
 }

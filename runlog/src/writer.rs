@@ -221,6 +221,16 @@ impl RunLogWriter {
         // `flushed` stays: a later `flush` must still write these records.
     }
 
+    /// A second handle on the log's file, for a thread that makes the records durable on a
+    /// timer with `File::sync_data` (`fdatasync`, which writes back the pages dirtied through
+    /// the map as `msync(MS_SYNC)` does) while the writer appends without any system call.
+    ///
+    /// # Errors
+    /// [`RunLogError::Io`] when the descriptor cannot be duplicated.
+    pub fn sync_handle(&self) -> Result<File, RunLogError> {
+        self.file.try_clone().map_err(io(&self.path, "dup"))
+    }
+
     /// Bytes used: the header and the records appended (where the next record goes).
     #[must_use]
     pub fn used_bytes(&self) -> u64 {

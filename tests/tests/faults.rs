@@ -77,8 +77,20 @@ const HORIZON_S: f64 = 6.0;
 /// The faults happen at T ∈ [FAULT_FROM_S, FAULT_TO_S).
 const FAULT_FROM_S: f64 = 1.5;
 const FAULT_TO_S: f64 = 3.0;
-/// SIGSTOP duration, s.
+/// SIGSTOP duration of a loop process, s.
 const FREEZE_S: f64 = 0.3;
+/// SIGSTOP duration of the monitor, s: a second, which its queues (4096 samples) hold and the
+/// plant must not notice (issue 9).
+const MONITOR_FREEZE_S: f64 = 1.0;
+
+/// How long `roles` are frozen for.
+fn freeze_s(roles: &[&str]) -> f64 {
+    if roles == ["monitor"] {
+        MONITOR_FREEZE_S
+    } else {
+        FREEZE_S
+    }
+}
 /// The launcher's restart delay, s.
 const RESTART_DELAY_S: &str = "0.1";
 /// Watchdog of one launcher run (a killed plant runs the horizon twice).
@@ -111,8 +123,6 @@ const RECOVERY_BOUND_TICKS: u64 = 1500;
 /// than [`EPISODE_JOIN_TICKS`] joins the episode).
 const FAULT_EPISODE_MAX_TICKS: u64 = 600;
 
-/// Rows a killed and restarted monitor may lose (about a second, issue 4).
-const MAX_MONITOR_GAP_TICKS: u64 = 1000;
 /// Where the fault's episode may start, relative to the tick at which the launcher injected the
 /// fault (from `faults.log`): the controller's last answer is at most a tick before; a killed
 /// observer shows once its last estimate is older than `max_estimate_age_ticks` (20), later on
@@ -396,7 +406,7 @@ fn fault_test(action: Action, roles: &[&str]) {
         .map(|r| match action {
             Action::Kill => format!("kill:{r}@{t:.3}"),
             // The tick form of the same time, so that the suite exercises both.
-            Action::Freeze => format!("freeze:{r}@k{}+{FREEZE_S}", (t * 1000.0).round()),
+            Action::Freeze => format!("freeze:{r}@k{}+{}", (t * 1000.0).round(), freeze_s(roles)),
         })
         .collect();
     let (out, noise) = launch(&mut run, &config_path, &specs);
@@ -506,56 +516,40 @@ fn fault_test(action: Action, roles: &[&str]) {
         );
         let ticks = ticks_of(0);
         if monitor_killed {
+            // The publishers' history covers a monitor's down time (issue 9): the restarted
+            // monitor appends what its predecessor had not recorded, so nothing is lost.
             assert_eq!(
-                ticks.first(),
-                Some(&0),
-                "ticks.csv does not start at tick 0"
-            );
-            assert_eq!(
-                ticks.last(),
-                Some(&n),
-                "the restarted monitor did not record to the end"
-            );
-            let gaps: Vec<(u64, u64)> = ticks
-                .windows(2)
-                .filter(|w| w[1] != w[0] + 1)
-                .map(|w| (w[0], w[1]))
-                .collect();
-            assert!(
-                gaps.len() <= 1,
-                "a killed monitor loses one stretch of rows, not several: gaps {gaps:?}"
-            );
-            monitor_gap = gaps.first().copied();
-            // The restarted monitor read the earlier rows back: its summary covers the file,
-            // and the rows nobody recorded are lost ticks.
-            assert_eq!(
-                u64_of(&summary, "ticks"),
-                rows.len() as u64,
-                "summary.json of the restarted monitor does not cover all of ticks.csv"
+                ticks, all,
+                "a killed and restarted monitor must lose no tick: ticks.csv must hold every \
+                 tick 0..={n} once, in order"
             );
             assert_eq!(
                 u64_of(&summary, "lost_ticks"),
-                monitor_gap.map_or(0, |(a, b)| b - a - 1),
-                "lost_ticks against the gap in ticks.csv {monitor_gap:?}"
+                0,
+                "lost_ticks of a killed and restarted monitor"
             );
-            // What a killed monitor loses: the rows it had not flushed (it flushes at least
-            // every 0.25 s) and those of its down time (the 0.1 s restart delay and its
-            // start-up); the issue allows about a second.
-            if let Some((a, b)) = monitor_gap {
-                assert!(
-                    b - a - 1 <= MAX_MONITOR_GAP_TICKS,
-                    "the killed monitor lost ticks {}..={} ({} rows, more than \
-                     {MAX_MONITOR_GAP_TICKS})",
-                    a + 1,
-                    b - 1,
-                    b - a - 1
-                );
-            }
+            // Its episode runs from the first tick after the log's last to the first the
+            // restarted one recorded: the same tick, as nothing was missed.
+            let eps = summary
+                .get("faults")
+                .map(|f| episodes(f, "monitor"))
+                .unwrap_or_default();
+            let e = eps
+                .first()
+                .unwrap_or_else(|| panic!("no monitor episode in summary.json: {summary:#}"));
+            assert_eq!(
+                e.recovered,
+                Some(e.lost),
+                "the restarted monitor's first recorded tick must follow its predecessor's \
+                 last: {eps:?}"
+            );
+            monitor_gap = Some((e.lost - 1, e.lost));
         } else {
             assert_eq!(
                 ticks, all,
                 "ticks.csv must hold every tick 0..={n} in order"
             );
+            assert_eq!(u64_of(&summary, "lost_ticks"), 0, "lost_ticks");
         }
     }
     assert_eq!(
@@ -826,10 +820,12 @@ fn fault_test(action: Action, roles: &[&str]) {
     // are inside), the SIGCONT after a freeze (and its drain of the queued samples) — no
     // cluster that the machine does not explain, and the plant keeps its schedule: no schedule
     // slip and no wake-up later than PLANT_LATE_MAX_NS unless the machine withheld the plant.
-    let monitor_back = match monitor_gap {
-        Some((_, first_after)) => first_after,
-        None if action == Action::Freeze => fault_tick + (FREEZE_S * 1e3).round() as u64,
-        None => fault_tick + 2000,
+    // (A killed monitor's successor records from the tick after its predecessor's last,
+    // which says nothing about when it started: a second covers the restart delay and the
+    // start-up, its read of the log and its catch-up on the history.)
+    let monitor_back = match action {
+        Action::Freeze => fault_tick + (freeze_s(roles) * 1e3).round() as u64,
+        _ => fault_tick + 1000,
     };
     let monitor_window =
         fault_tick.saturating_sub(ONSET_EARLY_TICKS)..=monitor_back + ONSET_LATE_TICKS;
@@ -1057,7 +1053,8 @@ struct Evidence<'a> {
     cluster: Option<Cluster>,
     /// The first row with fresh torque after the fault.
     fresh: u64,
-    /// The rows a killed monitor did not record (last before, first after).
+    /// A killed monitor's last tick in the log and its successor's first (consecutive: the
+    /// history fills the down time).
     monitor_gap: Option<(u64, u64)>,
     machine: &'a Machine<'a>,
 }
@@ -1201,7 +1198,7 @@ fn sigstop_of_the_plant_for_300_ms() {
 }
 
 #[test]
-fn sigstop_of_the_monitor_for_300_ms() {
+fn sigstop_of_the_monitor_for_1_s() {
     fault_test(Action::Freeze, &["monitor"]);
 }
 
