@@ -833,67 +833,18 @@ pub fn attitude_errors(rows: &[TickRow]) -> Vec<f64> {
 }
 
 /// Reads a `ticks.csv` and checks that it is well formed: exactly one header (the monitor's
-/// [`adrc_common::ticks_csv::COLUMNS`]), every line complete (all 36 columns, each a number),
-/// ticks strictly increasing within a plant run, and a tick that goes back only to 0 (a new
-/// plant run). Panics naming the line otherwise.
+/// [`adrc_common::ticks_csv::COLUMNS`]), every line complete (all 36 columns, each a number,
+/// the last one ended by a newline) — the checks of the workspace's one reader,
+/// `adrc_log::ticks_csv::read_ticks` — and ticks strictly increasing within a plant run, a
+/// tick that goes back only to 0 (a new plant run). Panics naming the line otherwise.
 #[must_use]
 pub fn read_ticks(path: &Path) -> Vec<TickRow> {
-    let header = adrc_common::ticks_csv::header();
-    let columns = header.split(',').count();
-    let text =
-        fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
-    assert!(
-        text.ends_with('\n'),
-        "{}: the last line is incomplete (no newline)",
-        path.display()
-    );
-    let mut lines = text.lines();
-    assert_eq!(
-        lines.next(),
-        Some(header.as_str()),
-        "{}: first line is not the header",
-        path.display()
-    );
-    let col = |name: &str| header.split(',').position(|c| c == name).expect("column");
-    let (c_q0, c_w1, c_qd0, c_qe0, c_t1, c_flags) = (
-        col("q0"),
-        col("w1"),
-        col("qd0"),
-        col("qe0"),
-        col("torque1"),
-        col("flags"),
-    );
-    let mut rows: Vec<TickRow> = Vec::new();
-    for (i, l) in lines.enumerate() {
+    let records = adrc_log::ticks_csv::read_ticks(path).unwrap_or_else(|e| panic!("{e}"));
+    let mut rows: Vec<TickRow> = Vec::with_capacity(records.len());
+    for (i, r) in records.iter().enumerate() {
+        // The reader refuses any line that is not a row, so row i is line i + 2.
         let line = i + 2;
-        let cells: Vec<&str> = l.split(',').collect();
-        assert_eq!(
-            cells.len(),
-            columns,
-            "{} line {line}: {} columns, expected {columns}: {l:?}",
-            path.display(),
-            cells.len()
-        );
-        assert_ne!(l, header, "{} line {line}: a second header", path.display());
-        let num = |c: usize| -> f64 {
-            cells[c].parse::<f64>().unwrap_or_else(|_| {
-                panic!(
-                    "{} line {line}: column {} is not a number: {:?}",
-                    path.display(),
-                    c + 1,
-                    cells[c]
-                )
-            })
-        };
-        for c in 1..columns {
-            let _ = num(c);
-        }
-        let tick: u64 = cells[0]
-            .parse()
-            .unwrap_or_else(|_| panic!("{} line {line}: bad tick {:?}", path.display(), cells[0]));
-        let flags: u32 = cells[c_flags]
-            .parse()
-            .unwrap_or_else(|_| panic!("{} line {line}: bad flags", path.display()));
+        let tick = r.tick;
         let segment = match rows.last() {
             None => 0,
             Some(p) if tick > p.tick => p.segment,
@@ -905,22 +856,16 @@ pub fn read_ticks(path: &Path) -> Vec<TickRow> {
                 p.tick
             ),
         };
-        let arr = |start: usize, n: usize| -> Vec<f64> { (start..start + n).map(num).collect() };
-        let q = arr(c_q0, 4);
-        let w = arr(c_w1, 3);
-        let qd = arr(c_qd0, 4);
-        let qe = arr(c_qe0, 4);
-        let torque = arr(c_t1, 3);
         rows.push(TickRow {
             line,
             tick,
             segment,
-            q: [q[0], q[1], q[2], q[3]],
-            w: [w[0], w[1], w[2]],
-            qd: [qd[0], qd[1], qd[2], qd[3]],
-            qe: [qe[0], qe[1], qe[2], qe[3]],
-            torque: [torque[0], torque[1], torque[2]],
-            flags,
+            q: r.q,
+            w: r.omega_rad_s,
+            qd: r.q_d,
+            qe: r.q_err,
+            torque: r.torque_nm,
+            flags: r.flags,
         });
     }
     rows
