@@ -30,8 +30,9 @@ use adrc_common::config::{Config, ConfigError};
 use adrc_monitor::live::{Drain, LiveRow, Recorder};
 use adrc_runlog::{Defect, End, Record, RunLog, RunLogError};
 
-/// The run log's file in a run directory.
-pub const RUN_LOG_FILE: &str = "run.log";
+/// The run log's file in a run directory (`run.log`): the monitor's name for it, which it
+/// writes and this crate reads, defined once.
+pub use adrc_monitor::capture::RUN_LOG_FILE;
 
 /// Where a log came from, told by its receive stamps.
 ///
