@@ -33,7 +33,8 @@ pub struct Resumed {
     pub records: u64,
 }
 
-/// Newest (epoch, tick) of each stream in the log: anything not newer is already there.
+/// (epoch, tick) of the last sample of each stream in the log: a sample of that epoch and no
+/// later tick is already there.
 #[derive(Debug, Clone, Copy, Default)]
 struct Watermarks {
     state: Option<(u64, u64)>,
@@ -41,12 +42,20 @@ struct Watermarks {
     estimate: Option<(u64, u64)>,
 }
 
+/// Whether a sample of `key` is not yet in the log whose last sample of the stream was
+/// `mark`. Only samples of the mark's epoch are compared: the history replays the epoch being
+/// recorded, and a sample of any other epoch (a restarted plant's, or a bad one a sender
+/// injected before the restart) is left to the replay's gate, so that one bad sample cannot
+/// make the log refuse the real ones.
 fn newer(mark: &mut Option<(u64, u64)>, key: (u64, u64)) -> bool {
-    if mark.is_some_and(|m| key <= m) {
-        return false;
+    match *mark {
+        Some((epoch, tick)) if key.0 == epoch && key.1 <= tick => false,
+        Some((epoch, _)) if key.0 == epoch => {
+            *mark = Some(key);
+            true
+        }
+        _ => true,
     }
-    *mark = Some(key);
-    true
 }
 
 /// The run log being written, with the de-duplication of a continued run.
@@ -55,7 +64,7 @@ pub struct Capture {
     log: RunLogWriter,
     /// `Some` only in a continued run: before that, every sample is new.
     marks: Option<Watermarks>,
-    /// Newest State appended: the monitor's progress (lockstep flow control).
+    /// The last State appended.
     last_state: Option<(u64, u64)>,
     appended_since_mark: bool,
     already_recorded: u64,
@@ -112,7 +121,7 @@ impl Capture {
     pub fn state(&mut self, s: &State, receive_ns: u64) -> Result<bool, RunLogError> {
         let key = (s.header.epoch, s.header.tick);
         let appended = self.append(s, key, |m| &mut m.state, receive_ns)?;
-        if appended && self.last_state.is_none_or(|l| key > l) {
+        if appended {
             self.last_state = Some(key);
         }
         Ok(appended)
@@ -170,7 +179,7 @@ impl Capture {
         Ok(())
     }
 
-    /// (epoch, tick) of the newest State in the log.
+    /// (epoch, tick) of the last State appended to the log.
     #[must_use]
     pub fn last_state(&self) -> Option<(u64, u64)> {
         self.last_state
@@ -251,18 +260,15 @@ fn scan(path: &Path) -> Result<(Watermarks, Resumed), RunLogError> {
         let key = (h.epoch, h.tick);
         let mark = match r {
             Record::State { sample, .. } => {
-                if marks.state.is_none_or(|m| key > m) {
-                    last_state = Some((h.epoch, h.tick, sample.t_s));
-                }
+                last_state = Some((h.epoch, h.tick, sample.t_s));
                 &mut marks.state
             }
             Record::Torque { .. } => &mut marks.torque,
             Record::Estimate { .. } => &mut marks.estimate,
             Record::Drain { .. } => continue,
         };
-        if mark.is_none_or(|m| key > m) {
-            *mark = Some(key);
-        }
+        // The last of the stream in the log, not the largest: the history continues from it.
+        *mark = Some(key);
     }
     let end = records.end().unwrap_or(End::Clean { offset: 0 });
     Ok((
@@ -359,6 +365,26 @@ mod tests {
     }
 
     #[test]
+    fn a_bad_sample_of_another_epoch_last_in_the_log_does_not_block_the_real_ones() {
+        let d = dir("poison");
+        let config = Config::default();
+        let (mut c, _) = Capture::open(&d, &config, 1).unwrap();
+        for k in 0..3 {
+            c.state(&state(0, k), 10).unwrap();
+        }
+        c.state(&state(u64::MAX, u64::MAX), 10).unwrap(); // injected, for the gate to reject
+        c.end_drain(11).unwrap();
+        drop(c);
+        let (mut c, _) = Capture::open(&d, &config, 20).unwrap();
+        // The history of the real plant: ticks the log has and new ones, all kept, as the
+        // watermark is of another epoch; the replay's gate judges the repeats.
+        assert!(c.state(&state(0, 3), 30).unwrap());
+        assert!(!c.state(&state(u64::MAX, u64::MAX), 30).unwrap());
+        drop(c);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
     fn a_fresh_log_keeps_duplicates_for_the_gate_to_reject() {
         // Outside a continued run a repeated tick is the sender's fault, which the replay's
         // gate must see and count: the capture does not hide it.
@@ -368,7 +394,7 @@ mod tests {
         assert!(c.state(&state(0, 3), 1).unwrap());
         assert!(c.state(&state(0, 2), 1).unwrap());
         assert_eq!(c.already_recorded(), 0);
-        assert_eq!(c.last_state(), Some((0, 3)));
+        assert_eq!(c.last_state(), Some((0, 2)));
         drop(c);
         std::fs::remove_dir_all(&d).unwrap();
     }

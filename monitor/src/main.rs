@@ -196,7 +196,9 @@ fn run(args: &Args) -> Result<()> {
         for event in &events {
             eprintln!("monitor: {event}");
         }
-        if let Some((epoch, tick)) = capture.last_state().filter(|&p| Some(p) != sent) {
+        // Progress is the last row decided: its samples are in the log, and it moves only on
+        // samples the gates admitted (an injected State of a future epoch must not advance it).
+        if let Some((epoch, tick)) = rec.last_written().filter(|&p| Some(p) != sent) {
             if let Err(e) = progress.send(&Progress { epoch, tick }) {
                 break Err(anyhow::Error::new(e).context("publishing progress"));
             }
@@ -297,6 +299,11 @@ fn export(out: &Path, no_figures: bool) -> Result<()> {
             out.display()
         )
     })?;
+    // 1: the log was damaged and its valid part exported (adrc-log said what it dropped).
+    if status.code() == Some(1) {
+        eprintln!("monitor: warning: the run log was damaged; its valid records were exported");
+        return Ok(());
+    }
     anyhow::ensure!(
         status.success(),
         "`{} export {}` failed ({status}); the run log is kept",

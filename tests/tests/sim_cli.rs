@@ -22,7 +22,7 @@ use support::{assert_same_bytes, bin, describe, read_json, workspace_dir, Run};
 /// promise; the test's own list, so that a file dropped or renamed in the code fails here.
 const LAWS: [&str; 2] = ["adrc", "quaternion-pd"];
 /// The files of every run directory.
-const RUN_FILES: [&str; 3] = ["ticks.csv", "summary.json", "config.toml"];
+const RUN_FILES: [&str; 4] = ["run.log", "ticks.csv", "summary.json", "config.toml"];
 /// The figures of every run directory (Figures 3–6 of the paper for that run).
 const RUN_FIGURES: [&str; 4] = [
     "fig3_quaternion.png",
