@@ -178,6 +178,18 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
         Ok(n)
     }
 
+    /// Passes at most `max` queued samples to `f`, oldest first; returns how many there were
+    /// (fewer than `max`: the queue is empty).
+    pub fn drain_up_to(&self, max: usize, mut f: impl FnMut(T)) -> Result<usize, IpcError> {
+        let mut n = 0;
+        while n < max {
+            let Some(s) = self.try_recv()? else { break };
+            f(s);
+            n += 1;
+        }
+        Ok(n)
+    }
+
     /// Receives until `accept` returns `Some` or the CLOCK_MONOTONIC time `deadline_ns` passes,
     /// waiting between polls with `strategy`. Samples `accept` declines are consumed.
     pub fn recv_until<R>(

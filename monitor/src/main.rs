@@ -36,6 +36,13 @@ use clap::Parser;
 const END_OF_RUN_GRACE: Duration = Duration::from_millis(100);
 /// Longest time the fault counts in `monitor-state.json` lag the live ones.
 const MAX_HANDOVER_INTERVAL_S: f64 = 0.25;
+/// Lockstep: the most States one drain takes before the monitor yields its CPU (~20 µs of
+/// work), and the pause once it has caught up.
+const LOCKSTEP_CHUNK_TICKS: usize = 16;
+const LOCKSTEP_POLL: Duration = Duration::from_micros(200);
+/// Torques and Estimates a drain may take beyond its States: a Torque is published after its
+/// State, so a chunk of States must not leave behind the Torques it needs.
+const CHUNK_SLACK: usize = 8;
 /// How often the run log is written to the disk (`fdatasync`, off the hot path).
 const SYNC_INTERVAL: Duration = Duration::from_secs(1);
 /// How often the nodes' liveness is read (it costs ~0.2 ms).
@@ -107,7 +114,15 @@ fn run(args: &Args) -> Result<()> {
             )),
         );
     }
-    let poll = Duration::from_millis(rt.monitor_poll_ms);
+    let lockstep = rt.mode == adrc_common::config::Mode::Lockstep;
+    let (poll, chunk) = if lockstep {
+        (LOCKSTEP_POLL, LOCKSTEP_CHUNK_TICKS)
+    } else {
+        (
+            Duration::from_millis(rt.monitor_poll_ms),
+            usize::MAX - CHUNK_SLACK,
+        )
+    };
     let status_every = Duration::from_secs_f64(rt.status_interval_s);
     let handover_every = Duration::from_secs_f64(rt.status_interval_s.min(MAX_HANDOVER_INTERVAL_S));
     let (mut last_status, mut last_handover) = (Instant::now(), Instant::now());
@@ -118,8 +133,6 @@ fn run(args: &Args) -> Result<()> {
     let mut batch = Drain::default();
     let mut append_error: Option<adrc_runlog::RunLogError> = None;
     let mut sent: Option<(u64, u64)> = None;
-    let lockstep = rt.mode == adrc_common::config::Mode::Lockstep;
-    let mut last_sample_ns = 0;
     let mut gap_reported = resumed.is_none();
     // Written now, so that a monitor killed before its first event still leaves its gap (and
     // whatever it took over) to the next one.
@@ -134,16 +147,17 @@ fn run(args: &Args) -> Result<()> {
         // Each sample goes into the run log as it is taken from its queue; the live
         // bookkeeping (status, bounds, faults) works on the same samples after the drain.
         let now_ns = monotonic_ns();
+        let mut full = false;
         let drained = (|| -> Result<()> {
-            states.drain(|s| {
+            full = states.drain_up_to(chunk, |s| {
                 if capture.state(&s, now_ns).unwrap_or_else(|e| {
                     append_error.get_or_insert(e);
                     false
                 }) {
                     batch.states.push(s);
                 }
-            })?;
-            torques.drain(|t| {
+            })? == chunk;
+            torques.drain_up_to(chunk + CHUNK_SLACK, |t| {
                 if capture.torque(&t, now_ns).unwrap_or_else(|e| {
                     append_error.get_or_insert(e);
                     false
@@ -151,7 +165,7 @@ fn run(args: &Args) -> Result<()> {
                     batch.torques.push(t);
                 }
             })?;
-            estimates.drain(|e| {
+            estimates.drain_up_to(chunk + CHUNK_SLACK, |e| {
                 if capture.estimate(&e, now_ns).unwrap_or_else(|err| {
                     append_error.get_or_insert(err);
                     false
@@ -174,8 +188,6 @@ fn run(args: &Args) -> Result<()> {
                 report_gap(r, s, rt.monitor_buffer_ticks);
             }
         }
-        let batch_was_empty =
-            batch.states.is_empty() && batch.torques.is_empty() && batch.estimates.is_empty();
         rec.on_drain(&mut batch);
         rec.faults_mut().check_silence(monotonic_ns());
         if last_liveness.is_none_or(|t| t.elapsed() >= LIVENESS_INTERVAL) {
@@ -220,14 +232,12 @@ fn run(args: &Args) -> Result<()> {
             rows_at_status = rec.rows();
             eprintln!("monitor: {}", status_line(&rec, rate, &alive_names(&alive)));
         }
-        if !batch_was_empty {
-            last_sample_ns = now_ns;
-        }
-        // Lockstep runs flat out: a drain every few ticks, yielding the CPU between drains,
-        // keeps each drain short, so that the observer beside the monitor is never held up by
-        // a long one (a timer's drain of hundreds of ticks would show in the latency tail).
-        // Realtime, and a lockstep loop gone quiet, drain on the timer.
-        if lockstep && now_ns.saturating_sub(last_sample_ns) < adrc_ipc::channel::IDLE_AFTER_NS {
+        // A lockstep loop runs flat out: its States arrive faster than a timer could drain
+        // them in one short go, and a long drain holds up the observer beside the monitor (the
+        // CPU is not taken from a running task before its slice ends). So the monitor drains
+        // at most `chunk` ticks at a time and yields between chunks, and polls again soon
+        // when it has caught up; realtime drains everything on the timer.
+        if full {
             sched::yield_now();
         } else {
             std::thread::sleep(poll);
