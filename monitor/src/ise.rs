@@ -27,15 +27,6 @@ impl Ise {
         }
     }
 
-    /// Adds the ticks another accumulator of the same period summed (an earlier part of the
-    /// run): the integrals of adjacent intervals add.
-    pub fn merge(&mut self, other: &Ise) {
-        self.beta += other.beta;
-        for (acc, w) in self.omega_e.iter_mut().zip(other.omega_e) {
-            *acc += w;
-        }
-    }
-
     /// ISE_β̃ = ∫β̃² dt, rad²·s.
     #[must_use]
     pub fn beta(&self) -> f64 {

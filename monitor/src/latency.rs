@@ -34,13 +34,6 @@ impl LatencyHistogram {
         self.hist.saturating_record(value_ns.max(1));
     }
 
-    /// Adds every value `other` recorded (same bounds, so nothing is lost).
-    pub fn merge(&mut self, other: &LatencyHistogram) {
-        self.hist
-            .add(&other.hist)
-            .expect("histograms with the same bounds always add");
-    }
-
     /// Values recorded.
     #[must_use]
     pub fn count(&self) -> u64 {

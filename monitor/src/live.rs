@@ -19,9 +19,7 @@
 //! is in hand when the row is written.
 
 use std::collections::{BTreeMap, VecDeque};
-use std::fs::{File, OpenOptions};
-use std::io::{self, BufWriter, Seek, SeekFrom, Write};
-use std::path::Path;
+use std::io::{self, Write};
 
 use adrc_common::config::{Config, Law, Mode};
 use adrc_common::flags;
@@ -31,8 +29,7 @@ use adrc_common::sample::{Estimate, State, Torque};
 use crate::faults::{FaultDetector, FaultEvent, Faults, Process, RowObs, RunCounters};
 use crate::handover::{self, Handover};
 use crate::latency::LatencyHistogram;
-use crate::output::TICKS_FILE;
-use crate::record::{TickRecord, TicksWriter};
+use crate::record::TickRecord;
 use crate::summary::{LatencyNs, RejectedBy, Summary, SummaryBuilder, TimingNs};
 
 /// `timing.csv` in a run directory.
@@ -131,98 +128,6 @@ impl TimingRow {
     }
 }
 
-/// Writes `timing.csv`: the header once, then one line per row.
-#[derive(Debug)]
-pub struct TimingWriter<W: Write> {
-    out: W,
-}
-
-impl<W: Write> TimingWriter<W> {
-    /// Starts a file with its header.
-    pub fn new(mut out: W) -> io::Result<TimingWriter<W>> {
-        writeln!(out, "{TIMING_HEADER}")?;
-        Ok(TimingWriter { out })
-    }
-
-    /// Continues a file that already has its header.
-    pub fn append(out: W) -> TimingWriter<W> {
-        TimingWriter { out }
-    }
-
-    /// Appends one row.
-    pub fn write(&mut self, row: &TimingRow) -> io::Result<()> {
-        row.write_csv(&mut self.out)
-    }
-
-    /// Flushes buffered lines to the underlying writer.
-    pub fn flush(&mut self) -> io::Result<()> {
-        self.out.flush()
-    }
-
-    /// The underlying writer.
-    pub fn into_inner(self) -> W {
-        self.out
-    }
-}
-
-/// Opens a CSV log for appending. An existing file (a restarted monitor) is continued after its
-/// last complete line (a SIGKILL may have cut the last one); returns whether it already had
-/// content, i.e. its header.
-pub fn open_log(path: &Path) -> io::Result<(BufWriter<File>, bool)> {
-    let mut f = OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(path)?;
-    let bytes = std::fs::read(path)?;
-    let keep = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-    f.set_len(keep as u64)?;
-    f.seek(SeekFrom::End(0))?;
-    Ok((BufWriter::new(f), keep > 0))
-}
-
-/// `ticks.csv` and `timing.csv` of a run directory, written as rows come.
-#[derive(Debug)]
-pub struct RunLogs {
-    ticks: TicksWriter<BufWriter<File>>,
-    timing: TimingWriter<BufWriter<File>>,
-}
-
-impl RunLogs {
-    /// Creates both files in `dir`, or continues them (then the flag is true).
-    pub fn open(dir: &Path) -> io::Result<(RunLogs, bool)> {
-        let (file, ticks_resumed) = open_log(&dir.join(TICKS_FILE))?;
-        let ticks = if ticks_resumed {
-            TicksWriter::append(file)
-        } else {
-            TicksWriter::new(file)?
-        };
-        let (file, timing_resumed) = open_log(&dir.join(TIMING_FILE))?;
-        let timing = if timing_resumed {
-            TimingWriter::append(file)
-        } else {
-            TimingWriter::new(file)?
-        };
-        Ok((RunLogs { ticks, timing }, ticks_resumed || timing_resumed))
-    }
-
-    /// Appends rows to both files (buffered).
-    pub fn write(&mut self, rows: &[LiveRow]) -> io::Result<()> {
-        for r in rows {
-            self.ticks.write(&r.record)?;
-            self.timing.write(&r.timing)?;
-        }
-        Ok(())
-    }
-
-    /// Hands the buffered lines to the OS (they survive a SIGKILL from then on).
-    pub fn flush(&mut self) -> io::Result<()> {
-        self.ticks.flush()?;
-        self.timing.flush()
-    }
-}
-
 /// µs with one decimal, e.g. `12.3us`.
 fn us(ns: u64) -> String {
     format!("{:.1}us", ns as f64 / 1e3)
@@ -317,125 +222,6 @@ fn fault_lines(faults: &Faults) -> String {
     out
 }
 
-/// The byte lengths of `dir`'s `ticks.csv` and `timing.csv` when [`RunLogs::open`] continued
-/// them: what an earlier monitor wrote, before this one appends.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct EarlierLogs {
-    /// `ticks.csv`, bytes.
-    pub ticks_len: u64,
-    /// `timing.csv`, bytes.
-    pub timing_len: u64,
-}
-
-impl EarlierLogs {
-    /// The lengths of the two files in `dir` now (0 for a missing file).
-    pub fn measure(dir: &Path) -> io::Result<EarlierLogs> {
-        let len = |name: &str| match std::fs::metadata(dir.join(name)) {
-            Ok(m) => Ok(m.len()),
-            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(0),
-            Err(e) => Err(e),
-        };
-        Ok(EarlierLogs {
-            ticks_len: len(TICKS_FILE)?,
-            timing_len: len(TIMING_FILE)?,
-        })
-    }
-}
-
-/// Feeds the rows an earlier monitor wrote to `dir`'s `ticks.csv` (with their `timing.csv`
-/// rows) to `rec` ([`Recorder::replay_row`]); returns how many. Only the first `earlier`
-/// bytes of each file are read, so this may run while this monitor appends (the files as
-/// [`RunLogs::open`] left them: complete lines only). The two files are joined on (plant run,
-/// tick), a plant run starting wherever the ticks go back: a SIGKILL can cut them at
-/// different rows, so they need not hold the same ones.
-pub fn replay_run_logs(dir: &Path, earlier: EarlierLogs, rec: &mut Recorder) -> io::Result<u64> {
-    use std::io::{BufRead, Read};
-    type Lines = io::Lines<io::BufReader<io::Take<File>>>;
-    let open = |name: &str, len: u64| -> io::Result<Option<Lines>> {
-        match File::open(dir.join(name)) {
-            Ok(f) => Ok(Some(io::BufReader::new(f.take(len)).lines())),
-            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(e),
-        }
-    };
-    let Some(ticks) = open(TICKS_FILE, earlier.ticks_len)? else {
-        return Ok(0);
-    };
-    // (plant run, tick) of a sequence of rows.
-    #[derive(Default)]
-    struct Runs(Option<u64>, u64);
-    impl Runs {
-        fn key(&mut self, tick: u64) -> (u64, u64) {
-            if self.0.is_some_and(|prev| tick <= prev) {
-                self.1 += 1;
-            }
-            self.0 = Some(tick);
-            (self.1, tick)
-        }
-    }
-    let mut timing = open(TIMING_FILE, earlier.timing_len)?;
-    let mut timing_runs = Runs::default();
-    let mut next_timing: Option<((u64, u64), TimingRow)> = None;
-    let mut ticks_runs = Runs::default();
-    let mut n = 0;
-    for line in ticks {
-        let Some(record) = TickRecord::parse_csv(&line?) else {
-            continue;
-        };
-        let key = ticks_runs.key(record.tick);
-        // Advance the timing rows up to this key.
-        while next_timing.as_ref().is_none_or(|(k, _)| *k < key) {
-            let Some(lines) = timing.as_mut() else { break };
-            match lines.next() {
-                Some(l) => {
-                    if let Some(t) = TimingRow::parse_csv(&l?) {
-                        next_timing = Some((timing_runs.key(t.tick), t));
-                    }
-                }
-                None => {
-                    timing = None;
-                    break;
-                }
-            }
-        }
-        let t = next_timing
-            .as_ref()
-            .filter(|(k, _)| *k == key)
-            .map(|(_, t)| t);
-        rec.replay_row(&record, t);
-        n += 1;
-    }
-    Ok(n)
-}
-
-/// The last complete row of a `ticks.csv` (tick and t), if it has one: where a restarted
-/// monitor takes over.
-pub fn last_row(path: &Path) -> io::Result<Option<(u64, f64)>> {
-    const TAIL: u64 = 64 * 1024;
-    let mut f = File::open(path)?;
-    let len = f.metadata()?.len();
-    f.seek(SeekFrom::Start(len.saturating_sub(TAIL)))?;
-    let mut tail = Vec::new();
-    io::Read::read_to_end(&mut f, &mut tail)?;
-    let text = String::from_utf8_lossy(&tail);
-    // Only lines that end with a newline are complete.
-    let complete = text.rfind('\n').map_or("", |i| &text[..i]);
-    // Starting inside the file, the first line may be cut.
-    let skip = usize::from(len > TAIL);
-    Ok(complete
-        .lines()
-        .skip(skip)
-        .collect::<Vec<_>>()
-        .into_iter()
-        .rev()
-        .find_map(|line| {
-            let mut cols = line.split(',');
-            let tick = cols.next()?.parse::<u64>().ok()?;
-            let t = cols.next()?.parse::<f64>().ok()?;
-            Some((tick, t))
-        }))
-}
-
 /// The end-of-run report printed to stdout, one item a line.
 #[must_use]
 pub fn report(s: &Summary) -> String {
@@ -520,9 +306,8 @@ pub struct Histograms {
 }
 
 impl Histograms {
-    /// Records the timings of one row of `timing.csv`: the same calls live and when an
-    /// earlier monitor's rows are read back, so both give the same histograms. (The loop
-    /// latency is not among them: live, it is recorded from the State that carries it.)
+    /// Records the timings of one row of `timing.csv`. (The loop latency is not among them:
+    /// it is recorded from the State that carries it, `State(k+1)`.)
     pub fn record_row(&mut self, t: &TimingRow) {
         self.tick_lateness.record(t.tick_lateness_ns);
         for (hist, v) in [
@@ -534,21 +319,6 @@ impl Histograms {
             if let Some(v) = v {
                 hist.record(v);
             }
-        }
-    }
-
-    /// Adds every value of `other`'s histograms to this one's.
-    pub fn merge(&mut self, other: &Histograms) {
-        for (mine, theirs) in [
-            (&mut self.loop_latency, &other.loop_latency),
-            (&mut self.state_hop, &other.state_hop),
-            (&mut self.torque_hop, &other.torque_hop),
-            (&mut self.controller_compute, &other.controller_compute),
-            (&mut self.observer_compute, &other.observer_compute),
-            (&mut self.estimate_age, &other.estimate_age),
-            (&mut self.tick_lateness, &other.tick_lateness),
-        ] {
-            mine.merge(theirs);
         }
     }
 
@@ -564,17 +334,6 @@ impl Histograms {
             ("estimate_age.hgrm", &self.estimate_age),
             ("tick_lateness.hgrm", &self.tick_lateness),
         ]
-    }
-
-    /// Writes every histogram into `dir` in HdrHistogram's percentile-distribution text
-    /// format, values in µs.
-    pub fn write_files(&self, dir: &Path) -> io::Result<()> {
-        for (name, hist) in self.files() {
-            let mut w = BufWriter::new(File::create(dir.join(name))?);
-            hist.write_percentile_distribution(&mut w, 1000.0)?;
-            w.flush()?;
-        }
-        Ok(())
     }
 }
 
@@ -668,8 +427,9 @@ pub struct Recorder {
 
     lost_ticks: u64,
     plant_restarts: u64,
-    /// The last tick replayed from an earlier monitor's files ([`Recorder::replay_row`]).
-    replayed_tick: Option<u64>,
+    /// The last tick of the monitor this one continues, until the first State
+    /// ([`Recorder::resume_after`]).
+    resumed_after: Option<u64>,
     unmatched_torques: u64,
     states_accepted: u64,
     first_state_ns: Option<u64>,
@@ -708,7 +468,7 @@ impl Recorder {
             rows: 0,
             lost_ticks: 0,
             plant_restarts: 0,
-            replayed_tick: None,
+            resumed_after: None,
             unmatched_torques: 0,
             states_accepted: 0,
             first_state_ns: None,
@@ -733,8 +493,8 @@ impl Recorder {
         match verdict {
             Verdict::Reject(_) => return verdict,
             Verdict::NewEpoch => {
-                if let Some(last) = self.replayed_tick.take().filter(|_| self.epoch.is_none()) {
-                    // The ticks between an earlier monitor's last row and this monitor's
+                if let Some(last) = self.resumed_after.take().filter(|_| self.epoch.is_none()) {
+                    // The ticks between an earlier monitor's last tick and this monitor's
                     // first: lost while no monitor ran (a lower tick: the plant restarted).
                     if h.tick > last {
                         self.lost_ticks += h.tick - last - 1;
@@ -836,59 +596,11 @@ impl Recorder {
         verdict
     }
 
-    /// A monitor continuing a run whose files end at tick `last_tick`: the ticks between
+    /// A monitor continuing a run whose log ends at tick `last_tick`: the ticks between
     /// that one and the first State this monitor receives count as lost (a lower tick: the
-    /// plant restarted meanwhile). For [`Recorder::merge_earlier`], which brings in the rows
-    /// themselves; [`Recorder::replay_row`] sets it on its own.
+    /// plant restarted meanwhile). Call before the first State.
     pub fn resume_after(&mut self, last_tick: u64) {
-        self.replayed_tick = Some(last_tick);
-    }
-
-    /// Takes in `earlier`, a recorder that read this run's earlier rows back
-    /// ([`replay_run_logs`]) while this one recorded on: its summary, histograms, rows, lost
-    /// ticks and plant restarts.
-    pub fn merge_earlier(&mut self, earlier: &Recorder) {
-        self.summary.merge_earlier(&earlier.summary);
-        self.hist.merge(&earlier.hist);
-        self.rows += earlier.rows;
-        self.lost_ticks += earlier.lost_ticks;
-        self.plant_restarts += earlier.plant_restarts;
-    }
-
-    /// Takes a row that an earlier monitor of this run wrote (a restarted monitor re-reads
-    /// `ticks.csv` and `timing.csv` before it records on), so that the summary covers the
-    /// whole run, not only this monitor's lifetime: the ISE, |q̃_v|, the largest torque and
-    /// its bound, the flag counters, rows without torque, plant restarts (ticks starting
-    /// over), lost ticks (gaps) and the timing histograms. What the files do not hold is not
-    /// restored: the applied-torque check and the observer's compute times (the earlier
-    /// monitor's own rejections and fault episodes come from its handover,
-    /// [`Recorder::take_over`]). Use a recorder of its own that then goes into
-    /// [`Recorder::merge_earlier`], or call before the first live sample.
-    pub fn replay_row(&mut self, record: &TickRecord, timing: Option<&TimingRow>) {
-        if let Some(prev) = self.replayed_tick {
-            if record.tick <= prev {
-                self.plant_restarts += 1;
-                self.lost_ticks += record.tick;
-            } else {
-                self.lost_ticks += record.tick - prev - 1;
-            }
-        }
-        self.replayed_tick = Some(record.tick);
-        if record.has_torque() {
-            self.summary.add(record);
-        } else {
-            self.summary.add_without_torque(record);
-        }
-        if let Some(t) = timing.filter(|t| t.tick == record.tick) {
-            self.hist.record_row(t);
-            // Live, the loop latency comes with the next State (see `on_state`); the file has
-            // it on the row, empty when the plant missed the torque.
-            if let Some(v) = t.loop_latency_ns {
-                self.hist.loop_latency.record(v);
-            }
-        }
-        self.last_t_s = record.t_s;
-        self.rows += 1;
+        self.resumed_after = Some(last_tick);
     }
 
     /// Takes one complete drain of the three queues: each stream's samples in (epoch, tick)
@@ -1235,14 +947,6 @@ mod tests {
     }
 
     /// Within the histograms' 3 significant digits.
-    /// An empty directory of this test process.
-    fn scratch_dir(name: &str) -> std::path::PathBuf {
-        let dir = std::env::temp_dir().join(format!("adrc-live-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
-    }
-
     fn close(a: u64, b: u64) -> bool {
         (a as f64 - b as f64).abs() <= 1e-3 * b as f64
     }
@@ -1733,200 +1437,34 @@ mod tests {
             ..TimingRow::default()
         };
         let mut buf = Vec::new();
-        let mut w = TimingWriter::new(&mut buf).unwrap();
-        w.write(&row).unwrap();
-        let text = String::from_utf8(buf).unwrap();
-        let mut lines = text.lines();
-        assert_eq!(lines.next().unwrap().split(',').count(), 11);
-        assert_eq!(lines.next().unwrap(), "3,100,,,,,7,,,,0");
+        row.write_csv(&mut buf).unwrap();
+        assert_eq!(TIMING_HEADER.split(',').count(), 11);
+        assert_eq!(String::from_utf8(buf).unwrap(), "3,100,,,,,7,,,,0\n");
+        assert_eq!(TimingRow::parse_csv("3,100,,,,,7,,,,0"), Some(row));
     }
 
     #[test]
-    fn logs_resume_after_the_last_complete_line() {
-        let dir = scratch_dir("logs");
+    fn a_monitor_resuming_after_a_tick_counts_what_no_monitor_saw() {
+        // The log ends at tick 9; the first State this monitor gets is tick 15.
         let c = Config::default();
-        let mut r = Recorder::new(&c);
-        for k in 0..3 {
+        let mut r = Recorder::new(&c).with_join_window(1);
+        r.resume_after(9);
+        for k in 15..=20 {
             r.on_state(state(EPOCH, k));
             r.on_torque(torque(EPOCH, k));
         }
-        let rows = r.finish();
-        let (mut logs, resumed) = RunLogs::open(&dir).unwrap();
-        assert!(!resumed);
-        logs.write(&rows[..2]).unwrap();
-        logs.flush().unwrap();
-        drop(logs);
-        // A SIGKILL cut the last line short.
-        let ticks = dir.join(TICKS_FILE);
-        let mut f = OpenOptions::new().append(true).open(&ticks).unwrap();
-        f.write_all(b"2,0.002,0.99").unwrap();
-        drop(f);
-        // Where a restarted monitor takes over: the last complete row.
-        assert_eq!(last_row(&ticks).unwrap(), Some((1, 0.001)));
-        let (mut logs, resumed) = RunLogs::open(&dir).unwrap();
-        assert!(resumed);
-        logs.write(&rows[2..]).unwrap();
-        logs.flush().unwrap();
-        drop(logs);
-        let text = std::fs::read_to_string(&ticks).unwrap();
-        let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines.len(), 4);
-        assert_eq!(lines[0], adrc_common::ticks_csv::header());
-        let expected: Vec<String> = rows
-            .iter()
-            .map(|row| {
-                let mut b = Vec::new();
-                row.record.write_csv(&mut b).unwrap();
-                String::from_utf8(b).unwrap().trim_end().to_string()
-            })
-            .collect();
-        assert_eq!(&lines[1..], &expected[..]);
-        let timing = std::fs::read_to_string(dir.join(TIMING_FILE)).unwrap();
-        assert_eq!(timing.lines().count(), 4);
-        assert_eq!(timing.lines().next(), Some(TIMING_HEADER));
-        r.histograms().write_files(&dir).unwrap();
-        let hgrm = std::fs::read_to_string(dir.join("loop_latency.hgrm")).unwrap();
-        assert!(hgrm.contains("Total count    =            2]"), "{hgrm}");
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn a_restarted_monitor_summarises_the_whole_run() {
-        let dir = scratch_dir("replay");
-        let c = Config::default();
-        let live = |r: &mut Recorder, ticks: std::ops::RangeInclusive<u64>| {
-            let mut rows = Vec::new();
-            for k in ticks {
-                r.on_state(state(EPOCH, k));
-                if k != 4 {
-                    r.on_torque(torque(EPOCH, k));
-                }
-                rows.extend(r.poll());
-            }
-            rows
-        };
-        // One monitor that saw the whole run except ticks 10..=14.
-        let mut whole = Recorder::new(&c).with_join_window(1);
-        live(&mut whole, 0..=9);
-        live(&mut whole, 15..=20);
-        whole.finish();
-        // The first monitor records 0..=9 and is killed; its timing.csv lost its last rows.
-        let mut first = Recorder::new(&c).with_join_window(1);
-        let mut rows = live(&mut first, 0..=9);
-        rows.extend(first.finish());
-        let (mut logs, _) = RunLogs::open(&dir).unwrap();
-        logs.write(&rows).unwrap();
-        logs.flush().unwrap();
-        drop(logs);
-        let timing = dir.join(TIMING_FILE);
-        let text = std::fs::read_to_string(&timing).unwrap();
-        let kept: Vec<&str> = text.lines().take(1 + 7).collect();
-        std::fs::write(&timing, kept.join("\n") + "\n").unwrap();
-        // The restarted one records 15..=20, appending, while a second recorder reads the
-        // earlier rows back (only those: the files as they were when it continued them).
-        let (mut logs, resumed) = RunLogs::open(&dir).unwrap();
-        assert!(resumed);
-        let lens = EarlierLogs::measure(&dir).unwrap();
-        let mut second = Recorder::new(&c).with_join_window(1);
-        let (last, _) = last_row(&dir.join(TICKS_FILE)).unwrap().unwrap();
-        second.resume_after(last);
-        logs.write(&live(&mut second, 15..=20)).unwrap();
-        logs.flush().unwrap();
-        let mut earlier = Recorder::new(&c);
-        assert_eq!(replay_run_logs(&dir, lens, &mut earlier).unwrap(), 10);
-        second.merge_earlier(&earlier);
-        second.finish();
-        let (a, b) = (whole.summary(), second.summary());
-        assert_eq!(b.ticks, 16);
-        assert_eq!(b.lost_ticks, Some(5), "ticks 10..=14, while no monitor ran");
-        assert_eq!(b.ticks_without_torque, Some(1));
-        assert_eq!(b.plant_restarts, Some(0));
-        for (x, y) in [
-            (a.ticks, b.ticks),
-            (a.deadline_misses, b.deadline_misses),
-            (a.degraded_ticks, b.degraded_ticks),
-            (a.torque_bound_violations, b.torque_bound_violations),
-            (a.lost_ticks.unwrap(), b.lost_ticks.unwrap()),
-        ] {
-            assert_eq!(x, y);
-        }
-        // Two partial sums added: equal up to rounding.
-        let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * x.abs().max(y.abs());
-        assert!(
-            close(a.ise_beta, b.ise_beta),
-            "{} {}",
-            a.ise_beta,
-            b.ise_beta
-        );
-        for i in 0..3 {
-            assert!(close(a.ise_omega_e[i], b.ise_omega_e[i]));
-        }
-        assert_eq!(a.max_abs_torque_nm, b.max_abs_torque_nm);
-        assert_eq!(a.qv_norm_at_0_5s, b.qv_norm_at_0_5s);
-        assert_eq!(a.qv_norm_final.to_bits(), b.qv_norm_final.to_bits());
-        // Timing of the 7 rows timing.csv kept, plus the 6 live ones.
-        assert_eq!(second.histograms().tick_lateness.count(), 7 + 6);
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn rows_read_back_give_the_histograms_the_live_recorder_had() {
-        let dir = scratch_dir("hist");
-        let c = Config::default();
-        let mut live = Recorder::new(&c).with_join_window(1);
-        let mut rows = Vec::new();
-        for k in 0..=30 {
-            live.on_state(state(EPOCH, k));
-            // A tick without torque, and estimates for some ticks only.
-            if k != 7 {
-                live.on_torque(torque(EPOCH, k));
-            }
-            if k % 3 == 0 {
-                live.on_estimate(estimate(EPOCH, k + 1));
-            }
-            rows.extend(live.poll());
-        }
-        rows.extend(live.finish());
-        let (mut logs, _) = RunLogs::open(&dir).unwrap();
-        logs.write(&rows).unwrap();
-        logs.flush().unwrap();
-        drop(logs);
-        let mut read_back = Recorder::new(&c);
-        let lens = EarlierLogs::measure(&dir).unwrap();
-        assert_eq!(replay_run_logs(&dir, lens, &mut read_back).unwrap(), 31);
-        let (a, b) = (live.histograms(), read_back.histograms());
-        for ((name, x), (_, y)) in a.files().iter().zip(b.files().iter()) {
-            if *name == "observer_compute.hgrm" {
-                continue; // not in the files
-            }
-            assert!(x.count() > 0, "{name}: nothing recorded");
-            assert_eq!(
-                (x.count(), x.percentiles()),
-                (y.count(), y.percentiles()),
-                "{name}"
-            );
-        }
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn replayed_ticks_that_start_over_are_a_plant_restart() {
-        let c = Config::default();
-        let mut r = Recorder::new(&c);
-        let mut row = TickRecord::new(&c, &state(EPOCH, 0), &torque(EPOCH, 0));
-        for k in [0, 1, 2, 0, 1, 5] {
-            row.tick = k;
-            r.replay_row(&row, None);
-        }
+        r.finish();
         let s = r.summary();
         assert_eq!(s.ticks, 6);
-        assert_eq!(s.plant_restarts, Some(1));
-        assert_eq!(s.lost_ticks, Some(3), "ticks 2..=4 of the second run");
-        // The first live State: the plant restarted again while no monitor ran.
+        assert_eq!(s.lost_ticks, Some(5), "ticks 10..=14, while no monitor ran");
+        assert_eq!(s.plant_restarts, Some(0));
+        // A lower first tick: the plant restarted while no monitor ran.
+        let mut r = Recorder::new(&c);
+        r.resume_after(5);
         r.on_state(state(EPOCH + 1, 3));
         let s = r.summary();
-        assert_eq!(s.plant_restarts, Some(2));
-        assert_eq!(s.lost_ticks, Some(6));
+        assert_eq!(s.plant_restarts, Some(1));
+        assert_eq!(s.lost_ticks, Some(3), "ticks 0..=2 of the new run");
     }
 
     #[test]

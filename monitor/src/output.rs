@@ -1,32 +1,19 @@
-//! Files of a run directory (DESIGN §8), shared by `sim` and the monitor process.
+//! Files of a run directory (DESIGN §8) written whole, through a temporary file and a rename:
+//! `config.toml` and `summary.json` (by `sim`, the monitor and `adrc-log`), and the
+//! monitor's `monitor-state.json` ([`crate::handover`]).
 
 use std::fs::File;
-use std::io::{self, BufWriter, Write};
+use std::io::{self, Write};
 use std::path::Path;
 
 use adrc_common::config::Config;
 
-use crate::record::{TickRecord, TicksWriter};
 use crate::summary::Summary;
 
-/// `ticks.csv` in a run directory.
-pub const TICKS_FILE: &str = "ticks.csv";
 /// `summary.json` in a run directory.
 pub const SUMMARY_FILE: &str = "summary.json";
 /// The resolved configuration in a run directory.
 pub const CONFIG_FILE: &str = "config.toml";
-
-/// Writes `records` as `dir/ticks.csv`.
-pub fn write_ticks(dir: &Path, records: &[TickRecord]) -> io::Result<()> {
-    let mut w = TicksWriter::new(BufWriter::new(File::create(dir.join(TICKS_FILE))?))?;
-    for r in records {
-        w.write(r)?;
-    }
-    w.into_inner()
-        .into_inner()
-        .map_err(|e| e.into_error())?
-        .sync_all()
-}
 
 /// Writes `dir/summary.json` atomically (temp file + rename), so a reader never sees half a file.
 pub fn write_summary(dir: &Path, summary: &Summary) -> io::Result<()> {

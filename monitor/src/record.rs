@@ -1,4 +1,4 @@
-//! The per-tick record and `ticks.csv`.
+//! The per-tick record, one row of `ticks.csv`.
 //!
 //! A row holds the state at tick k, the torque commanded at tick k, the ζ̂ used at tick k and
 //! the disturbance at t_k — nothing timing-dependent, so that the multi-process lockstep run
@@ -10,7 +10,6 @@ use std::io::{self, Write};
 use adrc_common::attitude::{error_angle_rad, quat_from_array, total_disturbance};
 use adrc_common::config::Config;
 use adrc_common::sample::{State, Torque};
-use adrc_common::ticks_csv;
 use nalgebra::Vector3;
 
 /// One tick of a run.
@@ -166,43 +165,10 @@ impl TickRecord {
     }
 }
 
-/// Writes `ticks.csv`: the header once, then one line per record.
-#[derive(Debug)]
-pub struct TicksWriter<W: Write> {
-    out: W,
-}
-
-impl<W: Write> TicksWriter<W> {
-    /// Starts a file with its header.
-    pub fn new(mut out: W) -> io::Result<TicksWriter<W>> {
-        writeln!(out, "{}", ticks_csv::header())?;
-        Ok(TicksWriter { out })
-    }
-
-    /// Continues a file that already has its header (a restarted monitor appending).
-    pub fn append(out: W) -> TicksWriter<W> {
-        TicksWriter { out }
-    }
-
-    /// Appends one record.
-    pub fn write(&mut self, record: &TickRecord) -> io::Result<()> {
-        record.write_csv(&mut self.out)
-    }
-
-    /// Flushes buffered lines to the underlying writer.
-    pub fn flush(&mut self) -> io::Result<()> {
-        self.out.flush()
-    }
-
-    /// The underlying writer.
-    pub fn into_inner(self) -> W {
-        self.out
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use adrc_common::ticks_csv;
 
     #[test]
     fn row_has_one_value_per_header_column_and_round_trips() {
@@ -219,9 +185,8 @@ mod tests {
             ..Torque::default()
         };
         let r = TickRecord::new(&Config::default(), &state, &torque);
-        let mut buf = Vec::new();
-        let mut w = TicksWriter::new(&mut buf).unwrap();
-        w.write(&r).unwrap();
+        let mut buf = format!("{}\n", ticks_csv::header()).into_bytes();
+        r.write_csv(&mut buf).unwrap();
         let text = String::from_utf8(buf).unwrap();
         let mut lines = text.lines();
         let header: Vec<&str> = lines.next().unwrap().split(',').collect();
@@ -242,7 +207,7 @@ mod tests {
         assert_eq!(TickRecord::parse_csv(&ticks_csv::header()), None);
         let line = text.lines().nth(1).unwrap();
         // (A line cut inside a number parses; only complete lines, ending with a newline,
-        // are read back: `live::open_log`.)
+        // are to be read back.)
         let cut = &line[..line.rfind(',').unwrap()];
         assert_eq!(TickRecord::parse_csv(cut), None, "a column short");
         assert_eq!(

@@ -261,30 +261,6 @@ impl SummaryBuilder {
         self.applied_torque_violations
     }
 
-    /// Takes in the ticks of an earlier part of the run that `earlier` summed (a restarted
-    /// monitor reading back its predecessor's rows while it records on): counts and integrals
-    /// add, maxima combine, |q̃_v| at 0.5 s comes from whichever part holds that tick, and the
-    /// final |q̃_v| stays this part's (the later one) unless it has no tick yet.
-    pub fn merge_earlier(&mut self, earlier: &SummaryBuilder) {
-        if self.ticks == 0 {
-            self.last_qv_norm = earlier.last_qv_norm;
-        }
-        self.ticks += earlier.ticks;
-        self.ise.merge(&earlier.ise);
-        self.qv_at_half_second = earlier.qv_at_half_second.or(self.qv_at_half_second);
-        for i in 0..3 {
-            self.max_abs_torque_nm[i] = self.max_abs_torque_nm[i].max(earlier.max_abs_torque_nm[i]);
-        }
-        self.torque_bound_violations += earlier.torque_bound_violations;
-        self.deadline_misses += earlier.deadline_misses;
-        self.failsafe_ticks += earlier.failsafe_ticks;
-        self.degraded_ticks += earlier.degraded_ticks;
-        self.ticks_without_torque += earlier.ticks_without_torque;
-        self.applied_torque_violations += earlier.applied_torque_violations;
-        self.schedule_slips += earlier.schedule_slips;
-        self.rejected_samples += earlier.rejected_samples;
-    }
-
     /// Ticks flagged `SCHEDULE_SLIPPED` so far.
     #[must_use]
     pub fn schedule_slips(&self) -> u64 {
