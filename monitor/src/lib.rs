@@ -22,9 +22,13 @@
 pub mod capture;
 pub mod faults;
 pub mod handover;
+pub mod histograms;
 pub mod ise;
 pub mod latency;
 pub mod live;
 pub mod output;
 pub mod record;
+pub mod recorder;
+pub mod status;
 pub mod summary;
+pub mod timing;

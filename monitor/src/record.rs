@@ -9,6 +9,7 @@ use std::io::{self, Write};
 
 use adrc_common::attitude::{error_angle_rad, quat_from_array, total_disturbance};
 use adrc_common::config::Config;
+use adrc_common::flags;
 use adrc_common::sample::{State, Torque};
 use nalgebra::Vector3;
 
@@ -162,6 +163,28 @@ impl TickRecord {
     #[must_use]
     pub fn has_torque(&self) -> bool {
         !self.torque_nm.iter().any(|v| v.is_nan())
+    }
+}
+
+/// The row of a tick whose `Torque` never came: the State's columns, ω_d from the reference
+/// (it depends on t only), NaN where the controller's values belong.
+#[must_use]
+pub fn record_without_torque(config: &Config, state: &State) -> TickRecord {
+    let nan3 = [f64::NAN; 3];
+    TickRecord {
+        tick: state.header.tick,
+        t_s: state.t_s,
+        q: state.q,
+        omega_rad_s: state.omega_rad_s,
+        q_d: [f64::NAN; 4],
+        omega_d_rad_s: config.reference.omega_d(state.t_s),
+        q_err: [f64::NAN; 4],
+        omega_e_rad_s: nan3,
+        torque_nm: nan3,
+        zeta_hat_nm: nan3,
+        disturbance_nm: state.disturbance_nm,
+        flags: state.header.flags & !flags::END_OF_RUN,
+        zeta_nm: nan3,
     }
 }
 

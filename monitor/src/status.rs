@@ -1,0 +1,253 @@
+//! What the monitor prints: the live status line ([`status_line`], on stderr every status
+//! interval) and the end-of-run report ([`report`], on stdout; `adrc-log` prints it too).
+
+use crate::faults::{Faults, Process};
+use crate::recorder::Recorder;
+use crate::summary::{LatencyNs, Summary};
+
+/// µs with one decimal, e.g. `12.3us`.
+fn us(ns: u64) -> String {
+    format!("{:.1}us", ns as f64 / 1e3)
+}
+
+fn percentiles(l: Option<LatencyNs>) -> String {
+    l.map_or("-".to_string(), |l| {
+        format!(
+            "p50 {} p99 {} p99.9 {} max {}",
+            us(l.p50),
+            us(l.p99),
+            us(l.p999),
+            us(l.max)
+        )
+    })
+}
+
+/// The monitor's one-line live status, e.g. `t=3.0s tick=3000 rate=1000/s loop p50=12.3us
+/// p99=40.1us max=210.0us misses=0 violations=0 rejected=0 lost=0 alive: plant controller
+/// observer`; `alive` lists the live processes. While processes are lost it ends with e.g.
+/// `LOST: controller since tick 3000`.
+#[must_use]
+pub fn status_line(rec: &Recorder, rows_per_s: f64, alive: &str) -> String {
+    let s = rec.summary();
+    let tick = rec
+        .last_written()
+        .map_or("-".to_string(), |(_, k)| k.to_string());
+    let lat = s.latency_ns.map_or("loop -".to_string(), |l| {
+        format!("loop p50={} p99={} max={}", us(l.p50), us(l.p99), us(l.max))
+    });
+    let applied = s.applied_torque_violations.unwrap_or(0);
+    let applied = if applied > 0 {
+        format!(" applied-violations={applied}")
+    } else {
+        String::new()
+    };
+    let t = rec.last_t_s();
+    let t = if t.is_finite() {
+        format!("{t:.1}s")
+    } else {
+        "-".to_string()
+    };
+    let lost: Vec<String> = rec
+        .faults()
+        .lost()
+        .iter()
+        .map(|(role, k)| format!("{role} since tick {k}"))
+        .collect();
+    let lost = if lost.is_empty() {
+        String::new()
+    } else {
+        format!(" LOST: {}", lost.join(", "))
+    };
+    format!(
+        "t={t} tick={tick} rate={rows_per_s:.0}/s {lat} misses={} violations={}{applied} \
+         rejected={} lost={} alive: {alive}{lost}",
+        s.deadline_misses,
+        s.torque_bound_violations,
+        s.rejected_samples,
+        s.lost_ticks.unwrap_or(0),
+    )
+}
+
+/// The end-of-run report's lines on faults: one per process that was lost, e.g.
+/// `  controller lost 1x: ticks 3000-3412 (silent)`; empty when none was.
+fn fault_lines(faults: &Faults) -> String {
+    let mut out = String::new();
+    for role in Process::ALL {
+        let f = faults.role(role);
+        if f.episodes.is_empty() {
+            continue;
+        }
+        let episodes: Vec<String> = f
+            .episodes
+            .iter()
+            .map(|e| {
+                let end = e
+                    .recovered_tick
+                    .map_or("not recovered".to_string(), |k| k.to_string());
+                format!("ticks {}-{end} ({})", e.lost_tick, e.how.name())
+            })
+            .collect();
+        out += &format!(
+            "  {:<15} lost {}x, recovered {}x, restarted {}x: {}\n",
+            role.name(),
+            f.episodes.len(),
+            f.recoveries,
+            f.restarts,
+            episodes.join(", ")
+        );
+    }
+    out
+}
+
+/// The end-of-run report printed to stdout, one item a line.
+#[must_use]
+pub fn report(s: &Summary) -> String {
+    let opt = |v: Option<u64>| v.unwrap_or(0);
+    let (w, m, l) = (s.ise_omega_e, s.max_abs_torque_nm, s.torque_limit_nm);
+    let mut out = format!(
+        "law {}: {} ticks recorded ({} mode)\n",
+        s.law,
+        s.ticks,
+        s.mode.as_deref().unwrap_or("?")
+    );
+    out += &format!("  ISE beta        {:.6e} rad^2 s\n", s.ise_beta);
+    out += &format!(
+        "  ISE omega_e     {:.6e} {:.6e} {:.6e} rad^2/s\n",
+        w[0], w[1], w[2]
+    );
+    if let Some(q) = s.qv_norm_at_0_5s {
+        out += &format!("  |qe_v|(0.5 s)   {q:.4e}\n");
+    }
+    out += &format!("  |qe_v| final    {:.4e}\n", s.qv_norm_final);
+    out += &format!(
+        "  max |torque|    {:.4e} {:.4e} {:.4e} N m (limit {:.1e} {:.1e} {:.1e})\n",
+        m[0], m[1], m[2], l[0], l[1], l[2]
+    );
+    out += &format!(
+        "  torque bound violations {} (applied: {})\n",
+        s.torque_bound_violations,
+        opt(s.applied_torque_violations)
+    );
+    out += &format!("  loop latency    {}\n", percentiles(s.latency_ns));
+    out += &format!(
+        "  deadline misses {}, failsafe ticks {}, degraded ticks {}, without torque {}, \
+         lost {}, rejected {}, plant restarts {}, schedule slips {}\n",
+        s.deadline_misses,
+        s.failsafe_ticks,
+        s.degraded_ticks,
+        opt(s.ticks_without_torque),
+        opt(s.lost_ticks),
+        s.rejected_samples,
+        opt(s.plant_restarts),
+        opt(s.schedule_slips)
+    );
+    if let Some(r) = s.tick_rate_hz {
+        out += &format!("  tick rate       {r:.0} /s\n");
+    }
+    if let Some(f) = &s.faults {
+        out += &fault_lines(f);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recorder::tests::{state, torque, EPOCH};
+    use adrc_common::config::Config;
+    use adrc_common::flags;
+
+    #[test]
+    fn a_controller_gap_is_in_the_faults_the_status_and_the_report() {
+        let c = Config::default();
+        let mut r = Recorder::new(&c);
+        let gap = 10..15;
+        for k in 0..30 {
+            let mut s = state(EPOCH, k);
+            if k > 0 && gap.contains(&(k - 1)) {
+                s.header.flags = flags::DEADLINE_MISSED | flags::TORQUE_HELD;
+            }
+            r.on_state(s);
+            if !gap.contains(&k) {
+                r.on_torque(torque(EPOCH, k));
+            }
+            r.poll();
+            if k == 16 {
+                let line = status_line(&r, 1000.0, "plant");
+                assert!(
+                    line.ends_with("alive: plant LOST: controller since tick 10"),
+                    "{line}"
+                );
+            }
+        }
+        let events: Vec<String> = r
+            .take_fault_events()
+            .iter()
+            .map(|e| e.to_string())
+            .collect();
+        assert_eq!(
+            events,
+            vec![
+                "controller lost at tick 10 (t=0.010s, silent)",
+                "controller recovered at tick 15 (t=0.015s) after 5 ticks",
+            ]
+        );
+        assert!(status_line(&r, 1000.0, "plant").ends_with("alive: plant"));
+        r.finish();
+        let s = r.summary();
+        let f = s.faults.as_ref().unwrap();
+        assert_eq!(f.controller.episodes.len(), 1);
+        let e = f.controller.episodes[0];
+        assert_eq!((e.lost_tick, e.recovered_tick), (10, Some(15)));
+        assert_eq!((f.controller.recoveries, f.controller.restarts), (1, 0));
+        assert_eq!((f.deadline_misses, f.ticks_without_torque), (5, 5));
+        assert_eq!(s.deadline_misses, 5);
+        assert!(
+            report(&s).contains(
+                "  controller      lost 1x, recovered 1x, restarted 0x: ticks 10-15 (silent)\n"
+            ),
+            "{}",
+            report(&s)
+        );
+        let v = serde_json::to_value(&s).unwrap();
+        assert_eq!(v["faults"]["controller"]["episodes"][0]["how"], "silent");
+        assert_eq!(v["faults"]["plant"]["restarts"], 0);
+    }
+
+    #[test]
+    fn status_and_report_name_the_counts() {
+        let c = Config::default();
+        let mut r = Recorder::new(&c);
+        let line = status_line(&r, 0.0, "none");
+        assert!(
+            line.starts_with("t=- tick=- rate=0/s loop - misses=0"),
+            "{line}"
+        );
+        for k in 0..3 {
+            r.on_state(state(EPOCH, k));
+            r.on_torque(torque(EPOCH, k));
+        }
+        r.poll();
+        let line = status_line(&r, 1000.0, "plant controller");
+        assert!(
+            line.starts_with("t=0.0s tick=1 rate=1000/s loop p50=10.0us"),
+            "{line}"
+        );
+        assert!(
+            line.ends_with("misses=0 violations=0 rejected=0 lost=0 alive: plant controller"),
+            "{line}"
+        );
+        r.finish();
+        let text = report(&r.summary());
+        assert!(
+            text.starts_with("law quaternion-pd: 3 ticks recorded (realtime mode)\n"),
+            "{text}"
+        );
+        assert!(
+            text.contains("  loop latency    p50 10.0us p99 10.0us p99.9 10.0us max 10.0us"),
+            "{text}"
+        );
+        assert!(text.contains("tick rate       1000 /s"), "{text}");
+        assert!(!text.contains(" lost 1x"), "{text}");
+    }
+}
