@@ -385,9 +385,12 @@ pub struct RuntimeConfig {
     pub startup_timeout_s: f64,
     /// Depth of the monitor's queues, samples: in realtime the monitor may fall this far behind
     /// before it loses ticks (it counts them); in lockstep the plant never runs further ahead
-    /// of the monitor than this, so nothing is lost.
+    /// of the monitor than this, so nothing is lost. Every publisher also keeps this many of
+    /// its last samples (iceoryx2 history) for a restarted monitor, which so loses no tick
+    /// when it is back within this many ticks.
     pub monitor_buffer_ticks: u64,
-    /// How often the monitor drains its queues, ms.
+    /// How often the monitor drains its queues in realtime, ms (in lockstep it drains in
+    /// short chunks as fast as the loop runs).
     pub monitor_poll_ms: u64,
     /// Period of the monitor's live status line, s.
     pub status_interval_s: f64,
