@@ -145,9 +145,10 @@ proptest! {
 }
 
 /// State(0) published just before the clock's end, State(1) reporting a loop latency: the
-/// recorder's `publish_ns + loop latency` overflows (`monitor/src/live.rs`, `emit_front`).
+/// recorder's `publish_ns + loop latency` would overflow (`monitor/src/recorder`,
+/// `emit_front`) if it were not checked.
 #[test]
-fn a_record_that_overflows_the_recorder_is_named() {
+fn stamps_at_the_end_of_the_clock_replay_without_overflow() {
     let config = short_config(0.05);
     let state = |tick, publish_ns, prev_loop_latency_ns| {
         LoopSample::State(State {
@@ -178,15 +179,10 @@ fn a_record_that_overflows_the_recorder_is_named() {
         state(1, u64::MAX - 4, 100),
         LoopSample::DrainEnd,
     ];
-    quiet_recorder_panics();
     let dir = TempDir::new("overflow");
     common::write_log(&dir.log(), &config, &samples, |i| i as u64 + 1);
-    let replayed = replay(&dir.log());
-    if cfg!(debug_assertions) {
-        let e = replayed.unwrap_err();
-        assert!(matches!(e, ReplayError::Recorder { record: 5, .. }), "{e}");
-        assert!(e.to_string().contains("overflow"), "{e}");
-    } else {
-        assert_eq!(replayed.unwrap().rows.len(), 2, "release builds wrap");
-    }
+    // The recorder's counters saturate and its sums are checked: absurd but valid records
+    // give rows, in debug and release builds alike (no panic to catch).
+    let replayed = replay(&dir.log()).expect("absurd stamps replay");
+    assert_eq!(replayed.rows.len(), 2);
 }

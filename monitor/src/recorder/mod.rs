@@ -196,17 +196,17 @@ impl Recorder {
                     // The ticks between an earlier monitor's last tick and this monitor's
                     // first: lost while no monitor ran (a lower tick: the plant restarted).
                     if h.tick > last {
-                        self.lost_ticks += h.tick - last - 1;
+                        self.lost_ticks = self.lost_ticks.saturating_add(h.tick - last - 1);
                     } else {
                         self.plant_restarts += 1;
-                        self.lost_ticks += h.tick;
+                        self.lost_ticks = self.lost_ticks.saturating_add(h.tick);
                     }
                 }
                 if self.epoch.is_some() {
                     // The plant restarted: finish the old epoch's rows, then start over.
                     self.finish_epoch();
                     self.plant_restarts += 1;
-                    self.lost_ticks += h.tick;
+                    self.lost_ticks = self.lost_ticks.saturating_add(h.tick);
                 }
                 self.epoch = Some(h.epoch);
                 self.newest_tick = None;
@@ -216,7 +216,7 @@ impl Recorder {
             Verdict::Accept => {}
         }
         if let Some(n) = self.newest_tick {
-            self.lost_ticks += h.tick - n - 1;
+            self.lost_ticks = self.lost_ticks.saturating_add(h.tick - n - 1);
         }
         self.newest_tick = Some(h.tick);
         self.plant_rejected.update(h.rejected_samples);
@@ -514,9 +514,9 @@ impl Recorder {
         let loop_latency_ns = self
             .pending
             .front()
-            .filter(|n| n.header.tick == k + 1 && n.prev_loop_latency_ns > 0)
+            .filter(|n| Some(n.header.tick) == k.checked_add(1) && n.prev_loop_latency_ns > 0)
             .map(|n| n.prev_loop_latency_ns);
-        let plant_receive_ns = loop_latency_ns.map(|l| s.header.publish_ns + l);
+        let plant_receive_ns = loop_latency_ns.map(|l| s.header.publish_ns.saturating_add(l));
         let mut timing = TimingRow {
             tick: k,
             state_publish_ns: s.header.publish_ns,
