@@ -1,11 +1,11 @@
 //! What a monitor leaves in the run directory for the monitor that continues the run after it
-//! (`monitor-state.json`): what `ticks.csv` and `timing.csv` cannot tell, the fault episodes
-//! and counts ([`FaultRecord`]) and the monitor's own rejections.
+//! (`monitor-state.json`): what the run log cannot tell, the fault episodes and counts
+//! ([`FaultRecord`]) and the monitor's own rejections.
 //!
 //! Rewritten atomically (temporary file and rename), when it changed, at the monitor's start
 //! (so that even a monitor killed at once leaves its gap), at each loss and recovery it sees,
-//! and after each flush of the logs (its own rejections): no staler than the rows, which reach
-//! the file every few ticks, and never half written.
+//! and every status interval but at least every 0.25 s (its own rejections): never half
+//! written.
 
 use std::io;
 use std::path::Path;

@@ -1,15 +1,24 @@
-//! The monitor's library: what is recorded and checked on every tick, independent of IPC.
+//! The monitor's library: what the `monitor` binary records and checks, independent of IPC.
+//! The binary drains the State, Torque and Estimate queues (never waking per sample), appends
+//! every sample to the run log, keeps the live bookkeeping (status line, torque bounds, faults),
+//! publishes its progress (lockstep flow control), hands its fault record to a monitor that
+//! continues the run and, at the end, runs `adrc-log export`, which writes `ticks.csv`,
+//! `timing.csv`, the histograms, `summary.json` and the figures from the log (the log's format
+//! is `adrc-runlog`'s).
 //!
-//! * [`capture`]: the hot path, every sample into the run log (`run.log`), de-duplicated when
-//!   a monitor continues a run;
-//! * [`record`]: one [`record::TickRecord`] per tick, built from `State(k)` and `Torque(k)`,
-//!   and the `ticks.csv` writer (deterministic signals only: in-process and lockstep runs
-//!   produce the same bytes);
+//! * [`capture`]: the hot path, every drained sample raw into the run log (`run.log`);
+//! * [`recorder`]: [`recorder::Recorder`], the tick gates, one row per tick, the summary;
+//! * [`record`]: [`record::TickRecord`], a tick's signals, one row of `ticks.csv`;
+//! * [`timing`]: [`timing::TimingRow`], a tick's time stamps, one row of `timing.csv`;
+//! * [`histograms`]: the latency histograms of a run, one `.hgrm` file each;
+//! * [`latency`]: one latency histogram (HdrHistogram) and its text format;
 //! * [`ise`]: the ISE indices (19)–(21);
-//! * [`summary`]: the run summary written as `summary.json`, including the per-tick torque
-//!   bound check;
-//! * [`faults`]: losses and recoveries of the processes (`faults` in `summary.json`);
-//! * [`handover`]: what a monitor leaves for the one that continues its run.
+//! * [`summary`]: the run summary (`summary.json`), with the torque-bound checks;
+//! * [`status`]: the live status line and the end-of-run report;
+//! * [`faults`]: fault detection, losses and recoveries of the processes;
+//! * [`handover`]: what a monitor leaves for the one continuing its run (`monitor-state.json`);
+//! * [`output`]: `config.toml` and `summary.json`, written whole;
+//! * [`live`]: re-exports at the paths the binary and `adrc-log` import from.
 //!
 //! ```
 //! use adrc_monitor::ise::Ise;
