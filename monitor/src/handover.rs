@@ -67,7 +67,7 @@ impl Handover {
     }
 
     /// Reads `dir/monitor-state.json`; `None` when there is none (the monitor before was
-    /// killed before its first flush).
+    /// killed before it wrote one).
     pub fn read(dir: &Path) -> Result<Option<Handover>, HandoverError> {
         let path = dir.join(STATE_FILE);
         let text = match std::fs::read_to_string(&path) {
