@@ -5,7 +5,7 @@
 //! * `ticks.csv`: every row ([`crate::ticks_csv`]);
 //! * `timing.csv` and the `.hgrm` latency histograms — multi-process logs only: an in-process
 //!   log ([`Origin::InProcess`], every receive stamp 0) has no timing to show;
-//! * `summary.json`: [`Recorder::summary`](adrc_monitor::live::Recorder::summary), except
+//! * `summary.json`: [`Recorder::summary`](adrc_monitor::recorder::Recorder::summary), except
 //!   - its `faults`, taken from the live monitor's fault record (`monitor-state.json`) when
 //!     the run directory has one: losses by silence or by a dead node, and restarts, were seen
 //!     on the wall clock and on the nodes' liveness, which the log does not hold; only the

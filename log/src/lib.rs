@@ -5,7 +5,7 @@
 //! it runs `adrc-log export RUN_DIR`, and `sim` calls [`export::export`] in-process, so that
 //! every run directory's files are made by the same code.
 //!
-//! * [`replay`]: the log through [`adrc_monitor::live::Recorder`], deciding at the drain marks
+//! * [`replay`]: the log through [`adrc_monitor::recorder::Recorder`], deciding at the drain marks
 //!   as the monitor did, and where and why the log ended;
 //! * [`ticks_csv`]: the workspace's `ticks.csv` writer and reader;
 //! * [`timing_csv`]: the `timing.csv` writer;

@@ -12,7 +12,7 @@ use std::process::ExitCode;
 
 use adrc_log::export::{self, Export, Options};
 use adrc_log::replay::Origin;
-use adrc_monitor::live::report;
+use adrc_monitor::status::report;
 use adrc_monitor::summary::Summary;
 use anyhow::Result;
 use clap::{Parser, Subcommand};

@@ -27,7 +27,7 @@ use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
 
 use adrc_common::config::{Config, ConfigError};
-use adrc_monitor::live::{Drain, LiveRow, Recorder};
+use adrc_monitor::recorder::{Drain, LiveRow, Recorder};
 use adrc_runlog::{Defect, End, Record, RunLog, RunLogError};
 
 /// The run log's file in a run directory (`run.log`): the monitor's name for it, which it

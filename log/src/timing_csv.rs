@@ -1,17 +1,17 @@
 //! `timing.csv`, the per-tick time stamps and durations of a multi-process run (CLOCK_MONOTONIC,
 //! ns; empty where unknown): the workspace's writer of it. The columns are
-//! `adrc_monitor::live::TIMING_HEADER`, a row is a `TimingRow` in its own text form
+//! `adrc_monitor::timing::TIMING_HEADER`, a row is a `TimingRow` in its own text form
 //! (`TimingRow::write_csv`).
 
 use std::io::{self, Write};
 use std::path::Path;
 
-use adrc_monitor::live::{TimingRow, TIMING_HEADER};
+use adrc_monitor::timing::{TimingRow, TIMING_HEADER};
 
 use crate::files::{write_atomically, WriteError};
 
 /// `timing.csv` in a run directory.
-pub const TIMING_FILE: &str = adrc_monitor::live::TIMING_FILE;
+pub const TIMING_FILE: &str = adrc_monitor::timing::TIMING_FILE;
 
 /// Writes `rows` as the `timing.csv` at `path`: the header, then one line per row, atomically.
 ///

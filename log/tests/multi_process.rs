@@ -8,7 +8,7 @@ use adrc_common::config::{Config, Law};
 use adrc_log::export::{export, Options};
 use adrc_log::replay::{replay, Origin};
 use adrc_monitor::handover::Handover;
-use adrc_monitor::live::{Drain, LiveRow, Recorder};
+use adrc_monitor::recorder::{Drain, LiveRow, Recorder};
 use adrc_sim::LoopSample;
 use common::{short_config, TempDir};
 
@@ -96,7 +96,7 @@ fn live(
 }
 
 /// The rows as their file lines and timing (`==` on the rows would fail on their NaNs).
-fn lines(rows: &[LiveRow]) -> Vec<(u64, Vec<u8>, adrc_monitor::live::TimingRow, bool)> {
+fn lines(rows: &[LiveRow]) -> Vec<(u64, Vec<u8>, adrc_monitor::timing::TimingRow, bool)> {
     rows.iter()
         .map(|r| (r.epoch, common::csv_line(&r.record), r.timing, r.has_torque))
         .collect()

@@ -17,8 +17,7 @@
 //! * [`status`]: the live status line and the end-of-run report;
 //! * [`faults`]: fault detection, losses and recoveries of the processes;
 //! * [`handover`]: what a monitor leaves for the one continuing its run (`monitor-state.json`);
-//! * [`output`]: `config.toml` and `summary.json`, written whole;
-//! * [`live`]: re-exports at the paths the binary and `adrc-log` import from.
+//! * [`output`]: `config.toml` and `summary.json`, written whole.
 //!
 //! ```
 //! use adrc_monitor::ise::Ise;
@@ -34,7 +33,6 @@ pub mod handover;
 pub mod histograms;
 pub mod ise;
 pub mod latency;
-pub mod live;
 pub mod output;
 pub mod record;
 pub mod recorder;

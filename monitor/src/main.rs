@@ -1,7 +1,7 @@
 //! `monitor`: records a multi-process run. It drains the State, Torque and Estimate queues on a
 //! timer (it never wakes per sample, so it never slows the loop), appends every sample to the
 //! run log `run.log` ([`adrc_monitor::capture`]: raw records in a memory-mapped file, no text),
-//! keeps the live bookkeeping ([`adrc_monitor::live::Recorder`]: the status line, the torque
+//! keeps the live bookkeeping ([`adrc_monitor::recorder::Recorder`]: the status line, the torque
 //! bounds, the fault detector), publishes its progress (lockstep flow control) and, at the end
 //! of the run or on SIGINT/SIGTERM, runs `adrc-log export` on the run directory, which writes
 //! `ticks.csv`, `timing.csv`, the histograms, `summary.json` and the figures from the log.
@@ -26,8 +26,9 @@ use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
 use adrc_monitor::capture::{Capture, Resumed, RUN_LOG_FILE};
 use adrc_monitor::handover::{Handover, STATE_FILE};
-use adrc_monitor::live::{status_line, Drain, Recorder};
 use adrc_monitor::output;
+use adrc_monitor::recorder::{Drain, Recorder};
+use adrc_monitor::status::status_line;
 use anyhow::{Context, Result};
 use clap::Parser;
 
