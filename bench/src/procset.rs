@@ -353,7 +353,7 @@ pub struct Bins {
 impl Bins {
     /// Checks that every binary exists.
     pub fn check(&self) -> Result<()> {
-        for b in ["plant", "controller", "observer", "monitor"] {
+        for b in ["plant", "controller", "observer", "monitor", "adrc-log"] {
             let p = self.dir.join(b);
             if !p.is_file() {
                 bail!(
@@ -400,7 +400,9 @@ pub fn run_set(
     monitor_args.extend([
         "--out".into(),
         dir.display().to_string(),
-        "--no-figures".into(),
+        // The run's files are exported below, after the measurement: the export formats
+        // every tick as text, which is no part of the loop's cost.
+        "--no-export".into(),
     ]);
     guard.spawn(
         "monitor",
@@ -439,6 +441,17 @@ pub fn run_set(
     guard.finish()?;
     let foreign_cpu_percent = load.percent(&exits);
     let foreign_cpu_peak_percent = guard.foreign_peak();
+    let export = std::process::Command::new(bins.dir.join("adrc-log"))
+        .args(["export", "--no-figures"])
+        .arg(dir)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .context("running adrc-log export")?;
+    anyhow::ensure!(
+        export.success(),
+        "adrc-log export {} failed ({export})",
+        dir.display()
+    );
 
     let summary_path = dir.join("summary.json");
     let text = std::fs::read_to_string(&summary_path)

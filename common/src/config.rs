@@ -390,7 +390,9 @@ pub struct RuntimeConfig {
     /// when it is back within this many ticks.
     pub monitor_buffer_ticks: u64,
     /// How often the monitor drains its queues in realtime, ms (in lockstep it drains in
-    /// short chunks as fast as the loop runs).
+    /// short chunks as fast as the loop runs). Default 5: each wake-up costs the monitor
+    /// ~15 µs of CPU on this VM, and the queues hold far more than 5 ticks (measured at 1 kHz:
+    /// 1.7 % of a CPU at 2 ms, 1.2 % at 5 ms).
     pub monitor_poll_ms: u64,
     /// Period of the monitor's live status line, s.
     pub status_interval_s: f64,
@@ -414,7 +416,7 @@ impl Default for RuntimeConfig {
             catch_up_ticks: 10,
             startup_timeout_s: 10.0,
             monitor_buffer_ticks: 4096,
-            monitor_poll_ms: 2,
+            monitor_poll_ms: 5,
             status_interval_s: 1.0,
             plant: ProcessConfig::with(WaitStrategy::Yield, Some(0)),
             controller: ProcessConfig::with(WaitStrategy::Yield, Some(0)),

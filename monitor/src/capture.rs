@@ -192,6 +192,15 @@ impl Capture {
         self.already_recorded
     }
 
+    /// Faults in the next `bytes` of the log's preallocated space before the recording
+    /// starts ([`RunLogWriter::prefault`]); returns the bytes faulted in.
+    ///
+    /// # Errors
+    /// As [`RunLogWriter::prefault`]: recording works anyway.
+    pub fn prefault(&self, bytes: u64) -> Result<u64, RunLogError> {
+        self.log.prefault(bytes)
+    }
+
     /// Makes the records durable every `interval` from a background thread of its own (the
     /// hot path makes no system call: a process killed loses nothing anyway, the page cache
     /// has every record; this bounds what a crash of the machine loses). The thread ends

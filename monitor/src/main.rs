@@ -44,6 +44,9 @@ const LOCKSTEP_POLL: Duration = Duration::from_micros(200);
 /// Torques and Estimates a drain may take beyond its States: a Torque is published after its
 /// State, so a chunk of States must not leave behind the Torques it needs.
 const CHUNK_SLACK: usize = 8;
+/// The most of the run log's preallocation faulted in before the recording (a paper run needs
+/// 5.7 MB; a longer one faults in the rest as it goes).
+const PREFAULT_BYTES: u64 = 256 << 20;
 /// How often the run log is written to the disk (`fdatasync`, off the hot path).
 const SYNC_INTERVAL: Duration = Duration::from_secs(1);
 /// How often the nodes' liveness is read (it costs ~0.2 ms).
@@ -74,6 +77,11 @@ fn run(args: &Args) -> Result<()> {
 
     let (mut capture, resumed) = Capture::open(out, &config, monotonic_ns())
         .with_context(|| format!("cannot record into {}", out.join(RUN_LOG_FILE).display()))?;
+    // The loop has not started yet (the monitor starts first): zeroing the log's pages now
+    // rather than at the first write to each keeps it off the hot path.
+    if let Err(e) = capture.prefault(PREFAULT_BYTES) {
+        eprintln!("monitor: warning: {e}; the run log's pages are faulted in as it grows");
+    }
     capture
         .sync_every(SYNC_INTERVAL)
         .context("starting the run log's sync thread")?;
@@ -261,6 +269,12 @@ fn run(args: &Args) -> Result<()> {
             "monitor: warning: no State received on prefix {:?}; nothing to export",
             node.prefix()
         );
+    } else if args.no_export {
+        eprintln!(
+            "monitor: recorded {log_bytes} bytes; not exported (--no-export): run `adrc-log \
+             export {}`",
+            out.display()
+        );
     } else {
         eprintln!("monitor: recorded {log_bytes} bytes; exporting");
         export(out, args.no_figures)?;
@@ -396,4 +410,8 @@ struct Args {
     /// Skip drawing the figures.
     #[arg(long)]
     no_figures: bool,
+    /// Leave the run log unexported at the end (a benchmark exports it after its measurement,
+    /// with `adrc-log export DIR`).
+    #[arg(long)]
+    no_export: bool,
 }

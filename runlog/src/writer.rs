@@ -3,7 +3,7 @@
 use std::fs::{File, OpenOptions, TryLockError};
 use std::path::{Path, PathBuf};
 
-use memmap2::{MmapMut, MmapOptions, RemapOptions};
+use memmap2::{Advice, MmapMut, MmapOptions, RemapOptions};
 
 use crate::format::{
     decode_header, decode_record, encode_drain, encode_header, encode_record, End, LogSample,
@@ -219,6 +219,25 @@ impl RunLogWriter {
             .flush_async_range(self.flushed, self.end - self.flushed)
             .map_err(io(&self.path, "msync"))
         // `flushed` stays: a later `flush` must still write these records.
+    }
+
+    /// Faults in, writable, the next `bytes` of the preallocated space (at most to the end
+    /// of the file), so that appending there costs no page fault: a first write to a page of
+    /// a sparse file makes the kernel allocate and zero it, which on a loop running flat out
+    /// is most of the recorder's time. Call before the recording starts; returns the bytes
+    /// faulted in. `MADV_POPULATE_WRITE` writes no data, so the records are untouched.
+    ///
+    /// # Errors
+    /// [`RunLogError::Io`] when the kernel refuses (before Linux 5.14, or out of memory):
+    /// appending works anyway, page by page.
+    pub fn prefault(&self, bytes: u64) -> Result<u64, RunLogError> {
+        let len = (self.map.len() - self.end).min(usize::try_from(bytes).unwrap_or(usize::MAX));
+        if len > 0 {
+            self.map
+                .advise_range(Advice::PopulateWrite, self.end, len)
+                .map_err(io(&self.path, "prefault"))?;
+        }
+        Ok(len as u64)
     }
 
     /// A second handle on the log's file, for a thread that makes the records durable on a
