@@ -104,23 +104,6 @@ fn sample() -> impl Strategy<Value = LoopSample> {
     prop_oneof![3 => state, 3 => torque, 1 => estimate, 2 => Just(LoopSample::DrainEnd)]
 }
 
-/// Panics inside the monitor's recorder are expected here (the replay catches and reports
-/// them): they are not printed, with their slow backtraces; every other panic is.
-fn quiet_recorder_panics() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let default = std::panic::take_hook();
-        std::panic::set_hook(Box::new(move |info| {
-            let in_recorder = info
-                .location()
-                .is_some_and(|l| l.file().ends_with("monitor/src/live.rs"));
-            if !in_recorder {
-                default(info);
-            }
-        }));
-    });
-}
-
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
 
@@ -129,16 +112,13 @@ proptest! {
         samples in proptest::collection::vec(sample(), 1..80),
         stamps in proptest::collection::vec(ns(), 80),
     ) {
-        quiet_recorder_panics();
         let config = short_config(0.05);
         let dir = TempDir::new("arbitrary");
         common::write_log(&dir.log(), &config, &samples, |i| stamps[i]);
         match export(dir.path(), Options { figures: false }) {
             Ok(done) => prop_assert!(done.log.dropped().is_none()),
             Err(ExportError::Replay(ReplayError::NoSamples { .. })) => {}
-            Err(ExportError::Replay(ReplayError::Recorder { record, .. })) => {
-                prop_assert!(record >= 1 && record <= samples.len() as u64);
-            }
+            // The recorder's arithmetic is checked: no record, however absurd, panics it.
             Err(e) => prop_assert!(false, "{e}"),
         }
     }
