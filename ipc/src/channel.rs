@@ -178,6 +178,14 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
         Ok(n)
     }
 
+    /// Whether a sample is queued (connecting to new publishers first, which is when a
+    /// publisher's history is delivered).
+    pub fn has_samples(&self) -> Result<bool, IpcError> {
+        self.subscriber
+            .has_samples()
+            .map_err(|e| iox("checking for samples", e))
+    }
+
     /// Passes at most `max` queued samples to `f`, oldest first; returns how many there were
     /// (fewer than `max`: the queue is empty).
     pub fn drain_up_to(&self, max: usize, mut f: impl FnMut(T)) -> Result<usize, IpcError> {

@@ -47,6 +47,8 @@ const CHUNK_SLACK: usize = 8;
 /// The most of the run log's preallocation faulted in before the recording (a paper run needs
 /// 5.7 MB; a longer one faults in the rest as it goes).
 const PREFAULT_BYTES: u64 = 256 << 20;
+/// How long a continuing monitor waits for the publishers' histories before its first drain.
+const HISTORY_WAIT: Duration = Duration::from_millis(250);
 /// How often the run log is written to the disk (`fdatasync`, off the hot path).
 const SYNC_INTERVAL: Duration = Duration::from_secs(1);
 /// How often the nodes' liveness is read (it costs ~0.2 ms).
@@ -123,6 +125,26 @@ fn run(args: &Args) -> Result<()> {
             )),
         );
     }
+    let mut stop_requested = false;
+    if resumed.is_some() {
+        // Each publisher hands over its history when it next publishes: the plant's States
+        // first, the controller's Torques a moment later. A first drain in between would hold
+        // thousands of States and none of their Torques, and write those ticks without one;
+        // so a continuing monitor starts once all three histories are in (or gives up waiting
+        // for a stream that is silent).
+        let since = Instant::now();
+        while since.elapsed() < HISTORY_WAIT {
+            if node.termination_requested() {
+                stop_requested = true;
+                break;
+            }
+            let all = states.has_samples()? && torques.has_samples()? && estimates.has_samples()?;
+            if all {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
     let lockstep = rt.mode == adrc_common::config::Mode::Lockstep;
     let (poll, chunk) = if lockstep {
         (LOCKSTEP_POLL, LOCKSTEP_CHUNK_TICKS)
@@ -148,7 +170,7 @@ fn run(args: &Args) -> Result<()> {
     let mut handover = HandoverFile::default();
     handover.write_if_changed(out, &rec);
     let outcome = loop {
-        if node.termination_requested() {
+        if stop_requested || node.termination_requested() {
             eprintln!("monitor: stopping on request");
             break Ok(());
         }
