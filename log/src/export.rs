@@ -161,10 +161,10 @@ fn write_summary_file(dir: &Path, summary: &Summary) -> Result<PathBuf, WriteErr
 /// The summary of `replay`, with the fault record of `dir` for a multi-process log, and the
 /// warnings about it.
 fn summarise(dir: &Path, replay: &Replay) -> (Summary, Vec<String>) {
-    let summary = replay.recorder.summary();
     if replay.origin == Origin::InProcess {
-        return (in_process(summary), Vec::new());
+        return (replay.recorder.signal_summary(), Vec::new());
     }
+    let summary = replay.recorder.summary();
     let (handover, warning) = match Handover::read(dir) {
         Ok(Some(h)) => (Some(h), None),
         Ok(None) => (
@@ -212,66 +212,4 @@ fn faults_of(replay: &Replay, summary: &Summary, handover: &Handover) -> Faults 
         degraded_ticks: summary.degraded_ticks,
         ticks_without_torque: summary.ticks_without_torque.unwrap_or(0),
     })
-}
-
-/// The summary of an in-process run: the fields `sim` writes (those a `SummaryBuilder` fills),
-/// none of the monitor's. Spelled out field by field, so that a field added to `Summary` must
-/// be sorted into one kind or the other here.
-fn in_process(s: Summary) -> Summary {
-    let Summary {
-        law,
-        ticks,
-        period_s,
-        ise_beta,
-        ise_omega_e,
-        qv_norm_final,
-        qv_norm_at_0_5s,
-        max_abs_torque_nm,
-        torque_limit_nm,
-        torque_bound_violations,
-        deadline_misses,
-        failsafe_ticks,
-        degraded_ticks,
-        rejected_samples,
-        latency_ns: _,
-        mode: _,
-        ticks_without_torque: _,
-        lost_ticks: _,
-        applied_torque_violations: _,
-        plant_restarts: _,
-        schedule_slips: _,
-        unmatched_torques: _,
-        tick_rate_hz: _,
-        rejected_by: _,
-        timing_ns: _,
-        faults: _,
-    } = s;
-    Summary {
-        law,
-        ticks,
-        period_s,
-        ise_beta,
-        ise_omega_e,
-        qv_norm_final,
-        qv_norm_at_0_5s,
-        max_abs_torque_nm,
-        torque_limit_nm,
-        torque_bound_violations,
-        deadline_misses,
-        failsafe_ticks,
-        degraded_ticks,
-        rejected_samples,
-        latency_ns: None,
-        mode: None,
-        ticks_without_torque: None,
-        lost_ticks: None,
-        applied_torque_violations: None,
-        plant_restarts: None,
-        schedule_slips: None,
-        unmatched_torques: None,
-        tick_rate_hz: None,
-        rejected_by: None,
-        timing_ns: None,
-        faults: None,
-    }
 }

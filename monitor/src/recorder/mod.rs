@@ -421,6 +421,13 @@ impl Recorder {
         }
     }
 
+    /// The summary of the signals alone, as of an in-process run (`sim`): the rows' ISE,
+    /// errors, torques and flag counts, none of the process counters, timing or faults.
+    #[must_use]
+    pub fn signal_summary(&self) -> Summary {
+        self.summary.build(None)
+    }
+
     /// The summary of the rows written so far.
     #[must_use]
     pub fn summary(&self) -> Summary {
