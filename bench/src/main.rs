@@ -309,7 +309,7 @@ struct Args {
 
 #[derive(Debug, Clone, clap::Args)]
 struct RunArgs {
-    /// Output directory (default: runs/bench-<unix time>).
+    /// Output directory (default: runs/bench-UNIXTIME).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// A short run (under a minute): fewer configurations, 2 s each.
@@ -318,7 +318,7 @@ struct RunArgs {
     /// Directory of plant, controller, observer, monitor (default: this executable's).
     #[arg(long, value_name = "DIR")]
     bin_dir: Option<PathBuf>,
-    /// Run prefix base: configuration i runs on iceoryx2 prefix <P>-<i> (default: bench<pid>).
+    /// Run prefix base: configuration i runs on prefix P-i (default: "bench" and the pid).
     #[arg(long, value_name = "P")]
     prefix: Option<String>,
     /// Keep each run's ticks.csv and timing.csv (large) under DIR/runs/.

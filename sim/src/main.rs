@@ -168,7 +168,7 @@ enum LawArg {
     Adrc,
     /// The comparison law (17).
     QuaternionPd,
-    /// Both, into <out>/adrc and <out>/quaternion-pd, plus the comparison figures in <out>.
+    /// Both, into DIR/adrc and DIR/quaternion-pd, plus the comparison figures in DIR (DIR: --out).
     Both,
 }
 
@@ -184,7 +184,7 @@ struct Args {
     /// Control law (default: `controller.law` of the config).
     #[arg(long, value_enum)]
     law: Option<LawArg>,
-    /// Run directory to write (default: runs/sim-<unix time>).
+    /// Run directory to write (default: runs/sim-UNIXTIME).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Skip drawing the figures.

@@ -543,7 +543,7 @@ impl Run {
         out
     }
 
-    /// Runs `sim --config <config> --law <law> --out <out> --no-figures`, which must succeed.
+    /// Runs `sim --config CONFIG --law LAW --out OUT --no-figures`, which must succeed.
     pub fn sim_reference(&mut self, name: &str, config: &Path, law: Law, out: &Path) {
         let sim = bin("sim");
         let args: Vec<OsString> = vec![
