@@ -687,40 +687,14 @@ impl Config {
         std::array::from_fn(|i| d.slow_gain.abs() * slow[i] + d.pulse_amplitude_nm.abs())
     }
 
-    /// The paper's sufficient conditions of Proposition 2 that these parameters do not meet.
+    /// The paper's sufficient conditions of Proposition 2 that these parameters do not meet,
+    /// one sentence each with both sides ([`crate::proposition2`]).
     #[must_use]
     pub fn warnings(&self) -> Vec<String> {
-        let c = &self.controller;
-        let k0 = self.disturbance_bound_nm();
-        let mut out = Vec::new();
-        for i in 0..3 {
-            let margin = c.m2_nm[i] - c.m1_nm[i];
-            if k0[i] >= margin {
-                out.push(format!(
-                    "axis {}: sufficient condition K0 < M{}2 - M{}1 of Proposition 2 not met \
-                     (disturbance bound {:.3e} N·m >= {:.3e} N·m): the law cannot reject the peak disturbance",
-                    i + 1,
-                    i + 1,
-                    i + 1,
-                    k0[i],
-                    margin
-                ));
-            }
-            let needed = 3.0 * c.lambda_nm_s_rad[i] * c.rho_rad_s[i];
-            if c.m1_nm[i] < needed {
-                out.push(format!(
-                    "axis {}: sufficient condition M{}1 >= 3·λ̄{}·ρ{} of Proposition 2 not met \
-                     ({:.3e} N·m < {:.3e} N·m)",
-                    i + 1,
-                    i + 1,
-                    i + 1,
-                    i + 1,
-                    c.m1_nm[i],
-                    needed
-                ));
-            }
-        }
-        out
+        crate::proposition2::not_met(self)
+            .iter()
+            .map(ToString::to_string)
+            .collect()
     }
 }
 

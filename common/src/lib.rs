@@ -5,8 +5,11 @@
 //! * [`attitude`]: the quaternion conventions of the paper (scalar first, Hamilton product,
 //!   R(q) of eq. (4), kinematics (5), quaternion error (6)) and the error dynamics (10)/(12);
 //! * [`config`]: the one TOML configuration of a run, typed and validated;
+//! * [`proposition2`]: the paper's sufficient conditions of Proposition 2, checked against a
+//!   configuration's gains;
 //! * [`sample`]: the fixed-layout samples the processes exchange (DESIGN §2);
 //! * [`flags`]: the bits carried in every sample's `flags`;
+//! * [`gate`]: the admission of a sample (finite, of the current epoch, in tick order);
 //! * [`ticks_csv`]: the columns of the per-tick log `ticks.csv`.
 //!
 //! ```
@@ -21,5 +24,6 @@ pub mod attitude;
 pub mod config;
 pub mod flags;
 pub mod gate;
+pub mod proposition2;
 pub mod sample;
 pub mod ticks_csv;

@@ -2,6 +2,7 @@
 
 use adrc_common::config::{Config, Law};
 use adrc_common::flags;
+use adrc_common::proposition2::{self, NotMet};
 use serde::{Deserialize, Serialize};
 
 use crate::faults::Faults;
@@ -52,6 +53,10 @@ pub struct Summary {
     pub degraded_ticks: u64,
     /// Samples rejected (non-finite, stale, out of order, wrong epoch).
     pub rejected_samples: u64,
+    /// The sufficient conditions of Proposition 2 that the run's gains do not meet, with both
+    /// sides ([`adrc_common::proposition2`]); empty (and left out) when all hold.
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub proposition2_not_met: Vec<NotMet>,
     /// Loop latency percentiles, multi-process runs only.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub latency_ns: Option<LatencyNs>,
@@ -161,6 +166,7 @@ pub struct SummaryBuilder {
     schedule_slips: u64,
     /// Samples rejected anywhere in the loop; the shells add theirs.
     pub rejected_samples: u64,
+    proposition2_not_met: Vec<NotMet>,
 }
 
 /// True when some |Γ_i| exceeds Γ̄_i (NaN counts as a violation).
@@ -195,6 +201,7 @@ impl SummaryBuilder {
             applied_torque_violations: 0,
             schedule_slips: 0,
             rejected_samples: 0,
+            proposition2_not_met: proposition2::not_met(config),
         }
     }
 
@@ -292,6 +299,7 @@ impl SummaryBuilder {
             failsafe_ticks: self.failsafe_ticks,
             degraded_ticks: self.degraded_ticks,
             rejected_samples: self.rejected_samples,
+            proposition2_not_met: self.proposition2_not_met.clone(),
             latency_ns,
             mode: None,
             ticks_without_torque: None,

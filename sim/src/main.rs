@@ -48,8 +48,15 @@ fn run(args: Args) -> Result<()> {
         Some(path) => Config::load(path)?,
         None => Config::default(),
     };
-    for w in config.warnings() {
-        eprintln!("sim: warning: {w}");
+    // Expected with the paper's own gains, so one line by default (the values are in
+    // summary.json; --verbose prints them).
+    let not_met = adrc_common::proposition2::not_met(&config);
+    if args.verbose {
+        for n in &not_met {
+            eprintln!("sim: note: {n}");
+        }
+    } else if let Some(line) = adrc_common::proposition2::one_line(&not_met) {
+        eprintln!("sim: note: {line} (--verbose for the values)");
     }
     let out = args.out.unwrap_or_else(default_out_dir);
     let laws: Vec<Law> = match args.law {
@@ -190,6 +197,9 @@ struct Args {
     /// Skip drawing the figures.
     #[arg(long)]
     no_figures: bool,
+    /// Print each unmet condition of Proposition 2 with its values (default: one line).
+    #[arg(long, short)]
+    verbose: bool,
     #[command(subcommand)]
     command: Option<Command>,
 }
