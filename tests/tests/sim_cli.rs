@@ -1,5 +1,5 @@
-//! The `sim` binary as a user runs it: `sim --law both` writes every file its README and its
-//! `--help` promise, each figure is a real, non-blank PNG, each law's run directory is what a
+//! The `sim` binary as a user runs it: `sim --law both` writes every file docs/outputs.md and
+//! its `--help` promise, each figure is a real, non-blank PNG, each law's run directory is what a
 //! single-law run writes, and its summaries are what the in-process `simulate` returns (whose
 //! numbers tests/tests/paper_scenario.rs pins). The `compare` and `figures` subcommands redraw
 //! the same figures from the run directories.
@@ -18,7 +18,7 @@ use std::time::Duration;
 use adrc_common::config::{Config, Law};
 use support::{assert_same_bytes, bin, describe, read_json, workspace_dir, Run};
 
-/// What README.md ("The in-process reference", "A run directory holds") and `sim --help`
+/// What docs/outputs.md ("The in-process reference", "A run directory holds") and `sim --help`
 /// promise; the test's own list, so that a file dropped or renamed in the code fails here.
 const LAWS: [&str; 2] = ["adrc", "quaternion-pd"];
 /// The files of every run directory.

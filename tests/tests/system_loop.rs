@@ -133,8 +133,8 @@ fn lockstep_hybrid_wait_is_byte_identical_to_sim() {
     });
 }
 
-/// `spin` only where the README says it is sensible: a core of its own. On 2 CPUs that leaves
-/// two spinners, plant on CPU 0 and controller on CPU 1; the observer blocks (woken by the
+/// `spin` only where docs/design.md says it is sensible: a core of its own. On 2 CPUs that
+/// leaves two spinners, plant on CPU 0 and controller on CPU 1; the observer blocks (woken by the
 /// controller's notification) and shares CPU 0 with the plant and the monitor. Two spinners on
 /// one CPU wait out each other's time slice (ms per hand-off), which is why there is no
 /// realtime `spin` test: on this shared VM nothing has a core of its own (two realtime runs of
@@ -202,8 +202,9 @@ const ISE_REL_TOL_DEGRADED: f64 = 3e-2;
 /// formula, a different summation order at most (measured ≤ 5e-15).
 const MONITOR_ISE_REL_TOL: f64 = 1e-9;
 /// The CPU share (of one CPU, over the run) a `block` or `hybrid` controller or observer may
-/// use: the benchmark measured 2–6 % for them (README, realtime 1 kHz), a `yield` or `spin`
-/// one polls its whole CPU (94–98 %), ~75 % once its idle start and end are counted.
+/// use: the benchmark measured 2–6 % for them (docs/performance.md, realtime 1 kHz), a
+/// `yield` or `spin` one polls its whole CPU (94–98 %), ~75 % once its idle start and end are
+/// counted.
 const MAX_BLOCKING_CPU_SHARE: f64 = 0.25;
 
 /// β̃ = 2 acos q̃₀ of a row (rad), as (20) and the monitor define it.
