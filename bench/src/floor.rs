@@ -1,6 +1,6 @@
 //! The floor: one tick's computation in-process, no IPC — `Plant::state`,
 //! `Controller::on_state`, `Observer::on_torque`, `Plant::step`, in the order of
-//! `adrc_sim::simulate` (DESIGN §1).
+//! `adrc_sim::simulate` (docs/design.md, Processes).
 //!
 //! Ticks are timed in batches (one clock read per batch, so the clock's own cost is spread
 //! over the batch); each batch gives one ns/tick value, and the percentiles are over batches.

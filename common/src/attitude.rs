@@ -89,7 +89,7 @@ pub fn error_angle_rad(q_err: &Quat) -> f64 {
     2.0 * q_err.w.clamp(-1.0, 1.0).acos()
 }
 
-/// The total disturbance ζ of eq. (12), in N·m, in the corrected form of DESIGN §7:
+/// The total disturbance ζ of eq. (12), in N·m, in the corrected form of docs/design.md, The paper and its errata:
 /// ζ = −ω×Jω + J[ω_e×]ω_r − J Rᵀ(q̃) ω̇_d + Γ_d, so that J ω̇_e = Γ + ζ (eq. (11)).
 ///
 /// `inertia_kg_m2` is the diagonal of J; ω = ω_e + ω_r.
@@ -200,7 +200,7 @@ mod tests {
 
     #[test]
     fn error_angle_of_paper_initial_condition_is_222_7_degrees() {
-        // DESIGN §6: q(0) = normalise(−0.36, 0.56, −0.39, −0.62), q_d(0) = 1.
+        // docs/configuration.md: q(0) = normalise(−0.36, 0.56, −0.39, −0.62), q_d(0) = 1.
         let q0 = unit([-0.36, 0.56, -0.39, -0.62]);
         let e = quaternion_error(&Quat::identity(), &q0);
         let deg = error_angle_rad(&e).to_degrees();

@@ -1,6 +1,6 @@
 //! The configuration of a run: one TOML file, typed per component and validated once.
 //!
-//! Every section and key has a default equal to the paper scenario of DESIGN §6, so
+//! Every section and key has a default equal to the paper scenario of docs/configuration.md, so
 //! `Config::default()` *is* `config/paper.toml`. Unknown keys are rejected (a misspelt key
 //! silently falling back to a default is the classic way to run the wrong experiment).
 //!
@@ -49,7 +49,7 @@ pub enum Law {
     /// The bounded ADRC law (16) with the ESO (13) feedforward.
     #[default]
     Adrc,
-    /// The comparison quaternion tracking law (17), corrected per DESIGN §7.
+    /// The comparison quaternion tracking law (17), corrected per docs/design.md, The paper and its errata.
     QuaternionPd,
 }
 
@@ -180,7 +180,7 @@ impl ReferenceConfig {
     }
 }
 
-/// Shape of the unit pulse Ỹ (DESIGN §6).
+/// Shape of the unit pulse Ỹ (docs/configuration.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum PulseShape {
@@ -191,7 +191,7 @@ pub enum PulseShape {
     Logistic,
 }
 
-/// External disturbance Γ_d = slow + pulse (Section 5.1, DESIGN §6).
+/// External disturbance Γ_d = slow + pulse (Section 5.1, docs/configuration.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DisturbanceConfig {
@@ -231,7 +231,7 @@ impl Default for DisturbanceConfig {
 pub struct ControllerConfig {
     /// The law run when no `--law` is given.
     pub law: Law,
-    /// λ̄_i, N·m·s/rad (DESIGN: 40·J_i).
+    /// λ̄_i, N·m·s/rad (default 40·J_i, docs/configuration.md).
     pub lambda_nm_s_rad: [f64; 3],
     /// ρ_i, rad/s.
     pub rho_rad_s: [f64; 3],
@@ -297,7 +297,7 @@ impl Default for ObserverConfig {
     }
 }
 
-/// How the process set is driven (DESIGN §3).
+/// How the process set is driven (docs/design.md, Modes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Mode {
@@ -308,7 +308,7 @@ pub enum Mode {
     Lockstep,
 }
 
-/// How a process waits for its next input (DESIGN §4). Every wait is bounded by a timeout.
+/// How a process waits for its next input (docs/design.md, Waiting and pinning). Every wait is bounded by a timeout.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum WaitStrategy {
@@ -818,7 +818,7 @@ mod tests {
 
     #[test]
     fn paper_parameters_warn_about_both_sufficient_conditions() {
-        // DESIGN §6: with a response this fast neither condition can hold; validation accepts
+        // docs/configuration.md: with a response this fast neither condition can hold; validation accepts
         // the config but names the conditions.
         let w = Config::default().warnings();
         assert!(w.iter().any(|m| m.contains("K0 < M32 - M31")), "{w:?}");

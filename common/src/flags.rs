@@ -1,4 +1,4 @@
-//! Bits of the `flags` field every sample carries (DESIGN §2).
+//! Bits of the `flags` field every sample carries (docs/design.md, Samples).
 //!
 //! One namespace for all three sample kinds so that the per-tick CSV can store
 //! `state.flags | torque.flags` in one column without collisions.

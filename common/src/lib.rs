@@ -7,7 +7,7 @@
 //! * [`config`]: the one TOML configuration of a run, typed and validated;
 //! * [`proposition2`]: the paper's sufficient conditions of Proposition 2, checked against a
 //!   configuration's gains;
-//! * [`sample`]: the fixed-layout samples the processes exchange (DESIGN §2);
+//! * [`sample`]: the fixed-layout samples the processes exchange (docs/design.md, Samples);
 //! * [`flags`]: the bits carried in every sample's `flags`;
 //! * [`gate`]: the admission of a sample (finite, of the current epoch, in tick order);
 //! * [`ticks_csv`]: the columns of the per-tick log `ticks.csv`.

@@ -1,4 +1,4 @@
-//! The fixed-layout samples the processes exchange (DESIGN §2).
+//! The fixed-layout samples the processes exchange (docs/design.md, Samples).
 //!
 //! Every sample is `#[repr(C)]`, `Copy`, made only of `f64`/`u64`/`u32` and arrays of them,
 //! with an explicit, versioned iceoryx2 `type_name`: a binary built from another layout

@@ -100,7 +100,7 @@ pub struct ComparisonInputs<'a> {
     pub torque_limit_nm: &'a Vector3<f64>,
 }
 
-/// The comparison quaternion tracking law (17) in its corrected form (DESIGN §7 erratum:
+/// The comparison quaternion tracking law (17) in its corrected form (docs/design.md, The paper and its errata erratum:
 /// the printed sign of the [ω_e×]ω_r term and the missing J are typos):
 /// Γ_c = ω×Jω − J[ω_e×]ω_r + J Rᵀ(q̃)ω̇_d − λ̄(ω_e + ρq̃_v).
 ///

@@ -1,5 +1,5 @@
 //! The attitude controller: reference generator (18), errors (6), and the control laws
-//! (16) (bounded ADRC) and (17) (comparison, corrected per DESIGN §7).
+//! (16) (bounded ADRC) and (17) (comparison, corrected per docs/design.md, The paper and its errata).
 //!
 //! * [`reference`](mod@reference): q_d(t) integrated from ω_d(t) by RK4, with ω̇_d analytic;
 //! * [`law`]: the saturation σ_M (15), [`law::bounded_law`] (16), [`law::comparison_law`] (17);

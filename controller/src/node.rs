@@ -33,7 +33,7 @@ pub enum EstimateUse {
     NotUsedByLaw,
 }
 
-/// The attitude controller of DESIGN §1 step 2.
+/// The attitude controller of docs/design.md, Processes step 2.
 #[derive(Debug, Clone)]
 pub struct Controller {
     law: Law,
@@ -78,7 +78,7 @@ impl Controller {
         self.last_estimate_use
     }
 
-    /// Decides whether `estimate` may feed tick `tick` of `epoch` forward (DESIGN §3).
+    /// Decides whether `estimate` may feed tick `tick` of `epoch` forward (docs/design.md, Modes).
     #[must_use]
     pub fn judge_estimate(
         &self,
@@ -107,7 +107,7 @@ impl Controller {
         }
     }
 
-    /// Computes `Torque(k)` from `State(k)` and the newest estimate (tick ≤ k), DESIGN §1 step 2:
+    /// Computes `Torque(k)` from `State(k)` and the newest estimate (tick ≤ k), docs/design.md, Processes step 2:
     /// reference (18), q̃ (6), ω_r = Rᵀ(q̃)ω_d, ω_e = ω − ω_r, then law (16) or (17).
     ///
     /// The caller has validated `state` (finite, current epoch, in order). Timing fields of the

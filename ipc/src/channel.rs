@@ -1,7 +1,7 @@
 //! One sample stream: [`Outbox`] publishes, [`Inbox`] receives with a wait strategy.
 //!
 //! Every wait is bounded by a deadline, and after every wake-up the subscriber is polled again:
-//! a lost wake-up costs at most one wait slice, never a hang (DESIGN §4).
+//! a lost wake-up costs at most one wait slice, never a hang (docs/design.md, Waiting and pinning).
 
 use std::cell::Cell;
 use std::fmt::Debug;
@@ -36,7 +36,7 @@ const DEEP_IDLE_AFTER_NS: u64 = 1_000_000_000;
 const DEEP_IDLE_POLL_NS: u64 = 400_000;
 
 /// After this long without input a process stops spinning or yielding and sleeps between
-/// polls instead (DESIGN §5: controller and observer wait with bounded CPU while the plant is
+/// polls instead (docs/design.md, Faults: controller and observer wait with bounded CPU while the plant is
 /// gone). The first sample after the pause is still seen within 0.1 ms (0.4 ms after ~1.1 s).
 pub const IDLE_AFTER_NS: u64 = 100_000_000;
 

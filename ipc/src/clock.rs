@@ -36,7 +36,7 @@ pub fn sleep_until_ns(deadline_ns: u64) {
 }
 
 /// Sleeps until `margin_ns` before `deadline_ns`, then spins to it: the usual cure for a
-/// sleep that wakes tens of µs late (DESIGN §4). Returns the time it actually got there.
+/// sleep that wakes tens of µs late (docs/design.md, Waiting and pinning). Returns the time it actually got there.
 pub fn sleep_then_spin_until_ns(deadline_ns: u64, margin_ns: u64) -> u64 {
     if deadline_ns > margin_ns {
         let wake = deadline_ns - margin_ns;

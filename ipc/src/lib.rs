@@ -6,7 +6,7 @@
 //! * [`service`]: the per-run iceoryx2 config (global prefix), node creation, and the one
 //!   definition of every service's options, shared by all roles;
 //! * [`channel`]: [`channel::Outbox`] / [`channel::Inbox`], a sample stream with the wait
-//!   strategies of DESIGN §4, every wait bounded;
+//!   strategies of docs/design.md, Waiting and pinning, every wait bounded;
 //! * [`shell`]: what every process binary shares: the common command-line options, config
 //!   loading, the error-to-exit-code edge.
 #![deny(missing_docs)]

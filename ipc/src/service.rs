@@ -160,7 +160,7 @@ pub fn validate_prefix(prefix: &str) -> Result<(), IpcError> {
 }
 
 /// The iceoryx2 config of a run: the global prefix `<prefix>_` separates its shared-memory
-/// files from every other run's (the root path alone does not, DESIGN §4).
+/// files from every other run's (the root path alone does not, docs/design.md, Waiting and pinning).
 pub fn iceoryx_config(prefix: &str) -> Result<iceoryx2::config::Config, IpcError> {
     validate_prefix(prefix)?;
     let mut c = iceoryx2::config::Config::default();

@@ -1,4 +1,4 @@
-//! Files of a run directory (DESIGN §8) written whole, through a temporary file and a rename:
+//! Files of a run directory (docs/outputs.md) written whole, through a temporary file and a rename:
 //! `config.toml` and `summary.json` (by `sim`, the monitor and `adrc-log`), and the
 //! monitor's `monitor-state.json` ([`crate::handover`]).
 

@@ -2,9 +2,9 @@
 //!
 //! Continuous form, per axis i, with measured y = ω_e,i and input u = Γ_i:
 //! ω̂̇_e = u/J + η₁ + L₂ē, η̇₁ = η₂ + L₁ē, η̇₂ = L₀ē, ē = y − ω̂_e, where η₁ = ζ/J and
-//! L₂ = 3ω_o, L₁ = 3ω_o², L₀ = ω_o³ put all three error poles at −ω_o (DESIGN §6).
+//! L₂ = 3ω_o, L₁ = 3ω_o², L₀ = ω_o³ put all three error poles at −ω_o (docs/configuration.md).
 //!
-//! Discretisation (DESIGN §1 step 4, §6):
+//! Discretisation (docs/design.md, Processes; docs/configuration.md):
 //! * **ZOH, predictive** (default): x̂(k+1) = Φx̂(k) + Γu(k) + L_p(y(k) − x̂₁(k)) with the
 //!   exact zero-order-hold model Φ = [[1, h, h²/2], [0, 1, h], [0, 0, 1]], Γ = [h/J, 0, 0]ᵀ and
 //!   L_p chosen so that Φ − L_pC has a triple eigenvalue β = e^{−ω_o h};
@@ -151,7 +151,7 @@ impl Eso {
     /// and returns the estimate for tick k+1.
     ///
     /// The first measurement after a reset sets x̂ = (ω_e(k), 0, 0): the innovation is then zero
-    /// and the initial peaking of a zero-initialised observer is avoided (DESIGN §6).
+    /// and the initial peaking of a zero-initialised observer is avoided (docs/configuration.md).
     pub fn update(&mut self, omega_e_rad_s: &Vector3<f64>, torque_nm: &Vector3<f64>) -> EsoOutput {
         if self.measurements == 0 {
             for i in 0..3 {
@@ -208,7 +208,7 @@ mod tests {
 
     #[test]
     fn zoh_gains_match_design_numbers() {
-        // DESIGN §6: ω_o = 200, h = 1 ms → β = 0.818731, L_p = [0.54381, 95.597, 5956.2].
+        // docs/configuration.md: ω_o = 200, h = 1 ms → β = 0.818731, L_p = [0.54381, 95.597, 5956.2].
         let g = AxisGains::zoh(200.0, 1e-3, 1.09e-5);
         assert!((g.injection[0] - 0.54381).abs() < 1e-5);
         assert!((g.injection[1] - 95.597).abs() < 1e-3);

@@ -19,7 +19,7 @@ pub fn join_warmup_ticks(config: &Config) -> u64 {
     ((8.0 * time_constant_ticks).ceil() as u64).max(1)
 }
 
-/// The ESO wrapped with the sample contract of DESIGN §2.
+/// The ESO wrapped with the sample contract of docs/design.md, Samples.
 #[derive(Debug, Clone)]
 pub struct Observer {
     eso: Eso,

@@ -1,4 +1,4 @@
-//! What the plant applies when the controller's torque does not arrive (DESIGN §3, §5).
+//! What the plant applies when the controller's torque does not arrive (docs/design.md, Modes and Faults).
 //!
 //! Realtime mode never stalls the plant: a missing `Torque(k)` is a deadline miss, the last
 //! torque is held for `hold_ticks` ticks, then zero torque is applied (failsafe) until a fresh

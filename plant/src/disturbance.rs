@@ -1,4 +1,4 @@
-//! The external disturbance torque Γ_d = Γ_d^slow + Γ_d^pulse of Section 5.1 (DESIGN §6).
+//! The external disturbance torque Γ_d = Γ_d^slow + Γ_d^pulse of Section 5.1 (docs/configuration.md).
 
 use adrc_common::config::{DisturbanceConfig, PulseShape};
 use nalgebra::Vector3;
@@ -32,7 +32,7 @@ impl Disturbance {
     }
 
     /// Γ_d^pulse(t) = A·(s₁Ỹ(t − τ₁), s₂Ỹ(t − τ₂), s₃Ỹ(t − τ₃)) N·m: one signed pulse per axis
-    /// (the paper's printed row vector, transposed; DESIGN §6).
+    /// (the paper's printed row vector, transposed; docs/configuration.md).
     #[must_use]
     pub fn pulse_nm(&self, t_s: f64) -> Vector3<f64> {
         let c = &self.config;
@@ -116,7 +116,7 @@ mod tests {
 
     #[test]
     fn only_the_yaw_pulse_exceeds_the_authority() {
-        // DESIGN §6: only the 7.5 s pulse exceeds M32 = 4.9e-3 (on its own axis).
+        // docs/configuration.md: only the 7.5 s pulse exceeds M32 = 4.9e-3 (on its own axis).
         let d = Disturbance::new(&DisturbanceConfig::default());
         let limit = [9.6e-3, 9.6e-3, 4.9e-3];
         let mut exceed = [false; 3];

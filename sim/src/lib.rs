@@ -1,5 +1,5 @@
 //! The in-process simulation: the plant, the controller and the observer run in one process,
-//! in the tick order of DESIGN §1, with no IPC. It is the reference the multi-process lockstep
+//! in the tick order of docs/design.md, Processes, with no IPC. It is the reference the multi-process lockstep
 //! run must reproduce bit for bit, and the tool for parameter studies and the paper's figures.
 //!
 //! The loop is written once, in [`run_loop`], which hands every sample to a sink in the order
@@ -54,7 +54,7 @@ pub enum LoopSample {
 /// monitor receives them: per tick k, `State(k)`, `Torque(k)`, then (unless k is the last
 /// tick) `Estimate(k+1)`, then [`LoopSample::DrainEnd`].
 ///
-/// Per tick k (DESIGN §1): the controller turns State(k) and Estimate(k) into Torque(k); the
+/// Per tick k (docs/design.md, Processes): the controller turns State(k) and Estimate(k) into Torque(k); the
 /// observer turns Torque(k) into Estimate(k+1); the plant applies Torque(k) over
 /// [t_k, t_k + h]. The last tick is recorded but not integrated past.
 ///

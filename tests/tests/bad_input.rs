@@ -1,4 +1,4 @@
-//! Bad input everywhere (issue 4, DESIGN §5): malformed samples injected into a running loop are
+//! Bad input everywhere (issue 4, docs/design.md, Faults): malformed samples injected into a running loop are
 //! rejected, counted and never applied; a sample layout of another version is refused at
 //! connect; unreadable, malformed and out-of-range config files give one clear error each and
 //! leave nothing behind; a second process of a role already running on the prefix is refused.

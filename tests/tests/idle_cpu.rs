@@ -1,4 +1,4 @@
-//! DESIGN §5: while the plant is gone, controller and observer wait with bounded CPU, in two
+//! docs/design.md, Faults: while the plant is gone, controller and observer wait with bounded CPU, in two
 //! stages, and they resync on a restarted plant's epoch.
 //!
 //! Both wait with `yield` by default: a polling loop that owns its core while samples come.

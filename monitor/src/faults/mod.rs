@@ -1,4 +1,4 @@
-//! Loss and recovery of the loop's processes, as the monitor sees them (DESIGN §5): the
+//! Loss and recovery of the loop's processes, as the monitor sees them (docs/design.md, Faults): the
 //! `faults` object of `summary.json`, and the live events and status.
 //!
 //! Pure logic, no IPC and no clock: [`FaultDetector`] is fed the accepted `State`s as they

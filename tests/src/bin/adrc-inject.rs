@@ -1,5 +1,5 @@
 //! `adrc-inject`: a test-only tool that publishes malformed samples on a running loop's streams,
-//! to prove that every process rejects and counts them and never applies them (DESIGN §5:
+//! to prove that every process rejects and counts them and never applies them (docs/design.md, Faults:
 //! "NaN/Inf or out-of-order sample: rejected, counted, never applied").
 //!
 //! It joins the run as an iceoryx2 node of role `injector` (no role lock: it never displaces a

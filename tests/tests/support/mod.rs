@@ -711,7 +711,7 @@ pub fn finish_loop(run: &mut Run, timeout: Duration) {
     run.expect_success("controller", Duration::from_secs(10));
     run.expect_success("observer", Duration::from_secs(10));
     // A clean exit removes a node's resources; only the prefix's management segment stays
-    // (iceoryx2 keeps it, DESIGN §4; `cleanup_run` removes it).
+    // (iceoryx2 keeps it, docs/design.md, Waiting and pinning; `cleanup_run` removes it).
     let left: Vec<PathBuf> = leftover_files(&run.prefix)
         .into_iter()
         .filter(|p| !p.to_string_lossy().ends_with(".global_mgmt"))
