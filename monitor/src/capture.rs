@@ -33,6 +33,31 @@ pub struct Resumed {
     pub records: u64,
 }
 
+impl Resumed {
+    /// What became of the ticks between the log's last State and `first`, the first State this
+    /// monitor received (from the publishers' history, which holds `history_ticks` samples):
+    /// a warning naming those lost, a note that none was, or `None` (another epoch: a
+    /// restarted plant, whose ticks the recorder counts).
+    #[must_use]
+    pub fn gap(&self, first: &State, history_ticks: u64) -> Option<String> {
+        let (epoch, tick, _) = self.last_state?;
+        let (e, k) = (first.header.epoch, first.header.tick);
+        if e != epoch {
+            return None;
+        }
+        if k > tick.saturating_add(1) {
+            Some(format!(
+                "warning: ticks {}..={} of epoch {e} were lost: no monitor ran and the \
+                 publishers' history ({history_ticks} samples) no longer held them",
+                tick + 1,
+                k - 1
+            ))
+        } else {
+            Some("no tick lost while no monitor ran (the history covered the gap)".to_string())
+        }
+    }
+}
+
 /// (epoch, tick) of the last sample of each stream in the log: a sample of that epoch and no
 /// later tick is already there.
 #[derive(Debug, Clone, Copy, Default)]
@@ -391,6 +416,25 @@ mod tests {
         assert!(!c.state(&state(u64::MAX, u64::MAX), 30).unwrap());
         drop(c);
         std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn the_gap_after_a_restart_names_the_lost_ticks_or_says_none_was() {
+        let r = Resumed {
+            last_state: Some((7, 100, 0.1)),
+            end: End::Clean { offset: 0 },
+            records: 1,
+        };
+        let lost = r.gap(&state(7, 150), 4096).unwrap();
+        assert!(
+            lost.contains("ticks 101..=149 of epoch 7 were lost"),
+            "{lost}"
+        );
+        assert!(r
+            .gap(&state(7, 101), 4096)
+            .unwrap()
+            .contains("no tick lost"));
+        assert_eq!(r.gap(&state(8, 0), 4096), None);
     }
 
     #[test]

@@ -92,6 +92,44 @@ impl Handover {
     }
 }
 
+/// Writes `monitor-state.json` only when what it says changed (fault events, restarts: rare),
+/// and says once per kind of failure why it could not: the record is history, the run goes on.
+#[derive(Debug, Default)]
+pub struct HandoverWriter {
+    written: Option<String>,
+    last_error: Option<String>,
+}
+
+impl HandoverWriter {
+    /// Writes `handover` into `dir` unless it is what was written last; returns a warning the
+    /// first time a write fails for a given reason.
+    pub fn write_if_changed(&mut self, dir: &Path, handover: &Handover) -> Option<String> {
+        let json = handover.to_json();
+        if self.written.as_deref() == Some(json.as_str()) {
+            return None;
+        }
+        match Handover::write_json(dir, &json) {
+            Ok(()) => {
+                self.written = Some(json);
+                self.last_error = None;
+                None
+            }
+            Err(e) => {
+                let e = e.to_string();
+                let first = self.last_error.as_deref() != Some(e.as_str());
+                self.last_error = Some(e.clone());
+                first.then(|| {
+                    format!(
+                        "cannot write {STATE_FILE} in {} ({e}); a monitor continuing this run \
+                         will miss the fault record since the last write",
+                        dir.display()
+                    )
+                })
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -146,5 +184,33 @@ mod tests {
         let e = Handover::read(&d).unwrap_err().to_string();
         assert!(e.contains("is not a monitor state of version 1"), "{e}");
         std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn the_writer_writes_a_record_once_and_again_when_it_changes() {
+        let dir = std::env::temp_dir().join(format!("handover-writer-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut w = HandoverWriter::default();
+        let mut h = Handover {
+            version: VERSION,
+            ..Handover::default()
+        };
+        assert_eq!(w.write_if_changed(&dir, &h), None);
+        let path = dir.join(STATE_FILE);
+        let first = std::fs::metadata(&path).unwrap().modified().unwrap();
+        std::fs::remove_file(&path).unwrap();
+        // Unchanged: not written again (the file stays gone).
+        assert_eq!(w.write_if_changed(&dir, &h), None);
+        assert!(!path.exists());
+        h.monitor_rejected = 3;
+        assert_eq!(w.write_if_changed(&dir, &h), None);
+        assert!(path.exists() && std::fs::metadata(&path).unwrap().modified().unwrap() >= first);
+        // A directory that is gone: one warning, not one per call.
+        std::fs::remove_dir_all(&dir).unwrap();
+        h.monitor_rejected = 4;
+        assert!(w.write_if_changed(&dir, &h).is_some());
+        h.monitor_rejected = 5;
+        assert_eq!(w.write_if_changed(&dir, &h), None);
     }
 }

@@ -21,14 +21,14 @@ use std::time::{Duration, Instant};
 
 use adrc_common::sample::{Estimate, State, Torque};
 use adrc_ipc::clock::monotonic_ns;
-use adrc_ipc::service::{liveness, Liveness, Progress, Stream};
+use adrc_ipc::service::{liveness, Progress, Stream};
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
-use adrc_monitor::capture::{Capture, Resumed, RUN_LOG_FILE};
-use adrc_monitor::handover::{Handover, STATE_FILE};
+use adrc_monitor::capture::{Capture, RUN_LOG_FILE};
+use adrc_monitor::handover::{Handover, HandoverWriter, STATE_FILE};
 use adrc_monitor::output;
 use adrc_monitor::recorder::{Drain, Recorder};
-use adrc_monitor::status::status_line;
+use adrc_monitor::status::{alive_names, status_line};
 use anyhow::{Context, Result};
 use clap::Parser;
 
@@ -167,8 +167,8 @@ fn run(args: &Args) -> Result<()> {
     let mut gap_reported = resumed.is_none();
     // Written now, so that a monitor killed before its first event still leaves its gap (and
     // whatever it took over) to the next one.
-    let mut handover = HandoverFile::default();
-    handover.write_if_changed(out, &rec);
+    let mut handover = HandoverWriter::default();
+    write_handover(&mut handover, out, &rec);
     let outcome = loop {
         if stop_requested || node.termination_requested() {
             eprintln!("monitor: stopping on request");
@@ -216,7 +216,9 @@ fn run(args: &Args) -> Result<()> {
         if !gap_reported {
             if let (Some(r), Some(s)) = (&resumed, batch.states.first()) {
                 gap_reported = true;
-                report_gap(r, s, rt.monitor_buffer_ticks);
+                if let Some(line) = r.gap(s, rt.monitor_buffer_ticks) {
+                    eprintln!("monitor: {line}");
+                }
             }
         }
         rec.on_drain(&mut batch);
@@ -254,7 +256,7 @@ fn run(args: &Args) -> Result<()> {
         // each event, and every status interval for the counts.
         if !events.is_empty() || last_handover.elapsed() >= handover_every {
             last_handover = Instant::now();
-            handover.write_if_changed(out, &rec);
+            write_handover(&mut handover, out, &rec);
         }
         if last_status.elapsed() >= status_every {
             let dt = last_status.elapsed().as_secs_f64();
@@ -280,7 +282,7 @@ fn run(args: &Args) -> Result<()> {
     for event in rec.take_fault_events() {
         eprintln!("monitor: {event}");
     }
-    handover.write_if_changed(out, &rec);
+    write_handover(&mut handover, out, &rec);
     let log_bytes = capture.used_bytes();
     capture
         .sync()
@@ -306,22 +308,11 @@ fn run(args: &Args) -> Result<()> {
     outcome
 }
 
-/// Says how many ticks no monitor recorded while this one was starting: the history of the
-/// publishers covers `history_ticks`; what it did not reach is lost.
-fn report_gap(resumed: &Resumed, first: &State, history_ticks: u64) {
-    let Some((epoch, tick, _)) = resumed.last_state else {
-        return;
-    };
-    let (e, k) = (first.header.epoch, first.header.tick);
-    if e == epoch && k > tick + 1 {
-        eprintln!(
-            "monitor: warning: ticks {}..={} of epoch {e} were lost: no monitor ran and the \
-             publishers' history ({history_ticks} samples) no longer held them",
-            tick + 1,
-            k - 1
-        );
-    } else if e == epoch && k == tick + 1 {
-        eprintln!("monitor: no tick lost while no monitor ran (the history covered the gap)");
+/// Rewrites `monitor-state.json` if the fault record changed; a failure is reported (once per
+/// kind) and recording goes on.
+fn write_handover(w: &mut HandoverWriter, out: &Path, rec: &Recorder) {
+    if let Some(warning) = w.write_if_changed(out, &rec.handover()) {
+        eprintln!("monitor: warning: {warning}");
     }
 }
 
@@ -360,67 +351,13 @@ fn export(out: &Path, no_figures: bool) -> Result<()> {
     Ok(())
 }
 
-/// `monitor-state.json`, rewritten only when what it says changed (fault events, restarts and
-/// the monitor's own rejections: rare). A failure to write it is reported, once per kind, and
-/// recording goes on: the record is history, the rows are the run.
-#[derive(Default)]
-struct HandoverFile {
-    written: Option<String>,
-    last_error: Option<String>,
-}
-
-impl HandoverFile {
-    fn write_if_changed(&mut self, out: &Path, rec: &Recorder) {
-        let json = rec.handover().to_json();
-        if self.written.as_deref() == Some(json.as_str()) {
-            return;
-        }
-        match Handover::write_json(out, &json) {
-            Ok(()) => {
-                self.written = Some(json);
-                self.last_error = None;
-            }
-            Err(e) => {
-                let e = e.to_string();
-                if self.last_error.as_deref() != Some(e.as_str()) {
-                    eprintln!(
-                        "monitor: warning: cannot write {STATE_FILE} in {} ({e}); a monitor \
-                         continuing this run will miss the fault record since the last write",
-                        out.display()
-                    );
-                }
-                self.last_error = Some(e);
-            }
-        }
-    }
-}
-
-/// The live processes of the last liveness reading, for the status line.
-fn alive_names(alive: &Result<Liveness, String>) -> String {
-    match alive {
-        Ok(l) => {
-            let up = [
-                ("plant", l.plant),
-                ("controller", l.controller),
-                ("observer", l.observer),
-            ];
-            let names: Vec<&str> = up.iter().filter(|u| u.1).map(|u| u.0).collect();
-            if names.is_empty() {
-                "none".to_string()
-            } else {
-                names.join(" ")
-            }
-        }
-        Err(e) => format!("? ({e})"),
-    }
-}
-
 // ---------------------------------------------------------------------------------------------
 // Command line.
 
-/// The monitor process: subscribes to every sample of a run, writes ticks.csv, timing.csv,
-/// the latency histograms (HdrHistogram text, µs), summary.json and the figures into a run
-/// directory, and prints a status line every `runtime.status_interval_s`.
+/// The monitor process: records every sample of a run into the run directory's run.log,
+/// checks the torque bounds and the processes' liveness as the samples arrive, prints a
+/// status line every `runtime.status_interval_s` and, at the end, has `adrc-log export` write
+/// ticks.csv, timing.csv, the latency histograms, summary.json and the figures from the log.
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {

@@ -1,6 +1,8 @@
 //! What the monitor prints: the live status line ([`status_line`], on stderr every status
 //! interval) and the end-of-run report ([`report`], on stdout; `adrc-log` prints it too).
 
+use adrc_ipc::service::Liveness;
+
 use crate::faults::{Faults, Process};
 use crate::recorder::Recorder;
 use crate::summary::{LatencyNs, Summary};
@@ -150,6 +152,28 @@ pub fn report(s: &Summary) -> String {
     out
 }
 
+/// The processes alive at the last liveness reading, for the status line ("none", or the
+/// reading's error).
+#[must_use]
+pub fn alive_names(alive: &Result<Liveness, String>) -> String {
+    match alive {
+        Ok(l) => {
+            let up = [
+                ("plant", l.plant),
+                ("controller", l.controller),
+                ("observer", l.observer),
+            ];
+            let names: Vec<&str> = up.iter().filter(|u| u.1).map(|u| u.0).collect();
+            if names.is_empty() {
+                "none".to_string()
+            } else {
+                names.join(" ")
+            }
+        }
+        Err(e) => format!("? ({e})"),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -249,5 +273,26 @@ mod tests {
         );
         assert!(text.contains("tick rate       1000 /s"), "{text}");
         assert!(!text.contains(" lost 1x"), "{text}");
+    }
+
+    #[test]
+    fn the_alive_list_names_the_loop_processes_up() {
+        let l = Liveness {
+            plant: true,
+            controller: false,
+            observer: true,
+            monitor: true,
+            ..Liveness::default()
+        };
+        assert_eq!(alive_names(&Ok(l)), "plant observer");
+        let none = Liveness {
+            plant: false,
+            controller: false,
+            observer: false,
+            monitor: true,
+            ..Liveness::default()
+        };
+        assert_eq!(alive_names(&Ok(none)), "none");
+        assert_eq!(alive_names(&Err("denied".into())), "? (denied)");
     }
 }
