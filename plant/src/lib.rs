@@ -18,6 +18,7 @@
 
 pub mod actuation;
 pub mod disturbance;
+pub mod protocol;
 pub mod schedule;
 
 use adrc_common::attitude::{quat_from_array, quat_to_array, quaternion_rate, Quat};

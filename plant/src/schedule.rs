@@ -24,6 +24,7 @@ pub struct Slot {
 pub struct Schedule {
     origin_ns: u64,
     period_ns: u64,
+    catch_up_ticks: u64,
     catch_up_ns: u64,
     slips: u64,
 }
@@ -36,6 +37,7 @@ impl Schedule {
         Schedule {
             origin_ns: t0_ns,
             period_ns,
+            catch_up_ticks,
             catch_up_ns: catch_up_ticks.saturating_mul(period_ns),
             slips: 0,
         }
@@ -65,6 +67,18 @@ impl Schedule {
     #[must_use]
     pub fn slips(&self) -> u64 {
         self.slips
+    }
+
+    /// The warning for tick `k`, re-anchored `behind_ns` behind its schedule.
+    #[must_use]
+    pub fn slip_warning(&self, k: u64, behind_ns: u64) -> String {
+        format!(
+            "tick {k} was {:.1} ms behind schedule (more than catch_up_ticks = {}); started it \
+             now and kept the period from here (slip {} of this run)",
+            behind_ns as f64 * 1e-6,
+            self.catch_up_ticks,
+            self.slips
+        )
     }
 }
 
@@ -113,6 +127,11 @@ mod tests {
         assert_eq!(s.slot(102, now + 10).due_ns, now + H);
         assert_eq!(s.slot(103, now + H + 10).due_ns, now + 2 * H);
         assert_eq!(s.slips(), 1);
+        assert_eq!(
+            s.slip_warning(101, 299 * H),
+            "tick 101 was 299.0 ms behind schedule (more than catch_up_ticks = 10); started it \
+             now and kept the period from here (slip 1 of this run)"
+        );
     }
 
     #[test]
