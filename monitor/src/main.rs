@@ -69,6 +69,20 @@ fn run(args: &Args) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     output::write_config(out, &config).context("writing config.toml")?;
     warn_all("monitor", &sched::apply(&rt.monitor));
+    let (mut capture, resumed) = Capture::open(out, &config, monotonic_ns())
+        .with_context(|| format!("cannot record into {}", out.join(RUN_LOG_FILE).display()))?;
+    // Zeroing the log's pages now rather than at the first write to each keeps it off the hot
+    // path; it holds the CPU for tens of ms, so it must come before the monitor subscribes
+    // (the plant starts tick 0 only once the monitor has), never beside a running loop: a
+    // continuing monitor faults its pages in as it writes them.
+    if resumed.is_none() {
+        if let Err(e) = capture.prefault(PREFAULT_BYTES) {
+            eprintln!("monitor: warning: {e}; the run log's pages are faulted in as it grows");
+        }
+    }
+    capture
+        .sync_every(SYNC_INTERVAL)
+        .context("starting the run log's sync thread")?;
     // Subscribed in reverse order of the loop, so that every State received has its Torque
     // received too, and every Torque the Estimate it used (a monitor joining a running loop).
     // Each with the publishers' history: a monitor continuing a run gets what it missed.
@@ -77,16 +91,6 @@ fn run(args: &Args) -> Result<()> {
     let states = node.catch_up_inbox::<State>(Stream::State)?;
     let progress = node.outbox::<Progress>(Stream::Progress, false)?;
 
-    let (mut capture, resumed) = Capture::open(out, &config, monotonic_ns())
-        .with_context(|| format!("cannot record into {}", out.join(RUN_LOG_FILE).display()))?;
-    // The loop has not started yet (the monitor starts first): zeroing the log's pages now
-    // rather than at the first write to each keeps it off the hot path.
-    if let Err(e) = capture.prefault(PREFAULT_BYTES) {
-        eprintln!("monitor: warning: {e}; the run log's pages are faulted in as it grows");
-    }
-    capture
-        .sync_every(SYNC_INTERVAL)
-        .context("starting the run log's sync thread")?;
     let mut rec = Recorder::new(&config);
     if let Some(r) = &resumed {
         let last = r.last_state.map(|(_, tick, t_s)| (tick, t_s));
