@@ -235,7 +235,7 @@ fn run(args: &Args) -> Result<()> {
             }
         }
         // The rows themselves are the export's (from the log); live, only what they feed.
-        rec.poll();
+        rec.poll_discarding();
         if rec.end_of_run_pending()
             && end_of_run_seen.get_or_insert_with(Instant::now).elapsed() > END_OF_RUN_GRACE
         {

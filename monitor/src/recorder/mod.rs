@@ -338,6 +338,22 @@ impl Recorder {
     /// Writes every row that is complete (call after each drain of the three queues) and
     /// returns the rows written since the last call, in tick order.
     pub fn poll(&mut self) -> Vec<LiveRow> {
+        self.decide();
+        std::mem::take(&mut self.ready)
+    }
+
+    /// Decides the complete rows as [`Recorder::poll`] does, for a caller that needs only what
+    /// they feed (the summary, the bound checks, the fault detector) and not the rows: the live
+    /// monitor, whose rows the export makes from the run log. They are dropped and their buffer
+    /// kept, so a drain allocates nothing here. Returns how many rows were decided.
+    pub fn poll_discarding(&mut self) -> usize {
+        self.decide();
+        let n = self.ready.len();
+        self.ready.clear();
+        n
+    }
+
+    fn decide(&mut self) {
         while let Some(s) = self.pending.front() {
             let (epoch, k) = (s.header.epoch, s.header.tick);
             let has_torque = self.torques.contains_key(&(epoch, k));
@@ -351,7 +367,6 @@ impl Recorder {
                 break;
             }
         }
-        std::mem::take(&mut self.ready)
     }
 
     /// Writes every pending row, without torque where it never came (end of the recording),
