@@ -12,13 +12,18 @@
 //! `latency_percentiles.png` into `--out`. `scripts/bench.sh` builds and runs it.
 
 mod bench;
-mod child;
 mod floor;
 mod peer;
 mod plot;
 mod procset;
 mod report;
 mod transport;
+
+/// The launcher's child processes and signal flag, under the name the modules use.
+mod child {
+    pub use adrc_launch::child::*;
+    pub use adrc_launch::signals::*;
+}
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -1,19 +1,20 @@
-//! Runs of real processes: the four-process set (the release binaries `monitor`, `observer`,
-//! `controller`, `plant`, started in that order as `scripts/launch.sh` does) and the
-//! two-process transport loop (`adrc-bench loop-peer` twice). Each run has its own iceoryx2
-//! prefix, and a [`RunGuard`] that kills whatever is left and removes the prefix's shared
-//! memory on every path out, errors included.
+//! Runs of real processes: the four-process set (the launcher's process set and arguments,
+//! `adrc_launch::set`, started in its order) and the two-process transport loop
+//! (`adrc-bench loop-peer` twice), both on the launcher's supervisor. Each run has its own
+//! iceoryx2 prefix, and a [`RunGuard`] that kills whatever is left and removes the prefix's
+//! shared memory on every path out, errors included.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use adrc_common::config::Config;
-use adrc_ipc::service::{cleanup_run, liveness};
+use adrc_launch::set::{ProcessSet, RestartPolicy, Role, RunArgs};
+use adrc_launch::supervisor::{Event, Ready, Spec, Supervisor};
 use anyhow::{anyhow, bail, Context, Result};
 use serde_json::Value;
 
-use crate::child::{Child, Exit};
+use crate::child::Exit;
 use crate::peer::{PeerResult, HGRM_FILE, RESULT_FILE};
 
 /// How long a process may take to bring its node up.
@@ -21,13 +22,12 @@ const STARTUP: Duration = Duration::from_secs(20);
 /// Lines of a log quoted in an error.
 const TAIL: usize = 15;
 
-/// The processes of a run; dropping it SIGKILLs and reaps whatever still runs and removes the
+/// The processes of a run, on the launcher's [`Supervisor`]: a child dying with an error fails
+/// the run at once, and dropping it SIGKILLs and reaps whatever still runs and removes the
 /// prefix's iceoryx2 resources.
 #[derive(Debug)]
 pub struct RunGuard {
-    prefix: String,
-    children: Vec<Child>,
-    cleaned: bool,
+    sup: Supervisor,
     load: Option<LoadWatch>,
 }
 
@@ -76,154 +76,102 @@ impl LoadWatch {
     }
 }
 
+/// Fails on the first process that ended with an error (the measurement would be wrong).
+fn fail_on_error(sup: &Supervisor, events: &[Event], waiting_for: &str) -> Result<()> {
+    for e in events {
+        if let Event::Ended { name, status } = e {
+            if *status != 0 && name != waiting_for {
+                bail!(
+                    "{name} failed (status {status}) while waiting for {waiting_for}; its log:\n{}",
+                    sup.log_tail(name, TAIL)
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
 impl RunGuard {
-    /// A run on `prefix`.
-    #[must_use]
-    pub fn new(prefix: &str) -> RunGuard {
-        RunGuard {
-            prefix: prefix.to_string(),
-            children: Vec::new(),
-            cleaned: false,
+    /// A run on `prefix` in `dir` (logs in `dir/logs`).
+    pub fn new(prefix: &str, dir: &Path) -> Result<RunGuard> {
+        Ok(RunGuard {
+            sup: Supervisor::new(prefix, dir, false)?,
             load: None,
+        })
+    }
+
+    /// Starts a process of the run and, with `wait` and when it brings up a node, waits until
+    /// the node is alive.
+    pub fn start(&mut self, spec: Spec, wait: bool) -> Result<()> {
+        let name = spec.name.clone();
+        let has_node = spec.role.is_some();
+        self.sup.start(spec)?;
+        if !(wait && has_node) {
+            return Ok(());
         }
-    }
-
-    /// Starts a child of the run.
-    pub fn spawn(&mut self, name: &str, program: &Path, args: &[String], log: &Path) -> Result<()> {
-        let child = Child::spawn(name, program, args, log)?;
-        self.children.push(child);
-        Ok(())
-    }
-
-    fn index(&self, name: &str) -> usize {
-        self.children
-            .iter()
-            .position(|c| c.name == name)
-            .expect("a child of this run")
-    }
-
-    /// Fails when a child other than `except` has died with an error.
-    fn check_others(&mut self, except: &str) -> Result<()> {
-        for c in &mut self.children {
-            if c.name == except {
-                continue;
-            }
-            if let Some(e) = c.try_wait()? {
-                if !e.success() {
-                    bail!(
-                        "{} failed ({}); its log:\n{}",
-                        c.name,
-                        e.describe(),
-                        c.log_tail(TAIL)
-                    );
-                }
-            }
+        let (ready, events) = self.sup.wait_ready(&name, STARTUP)?;
+        fail_on_error(&self.sup, &events, &name)?;
+        match ready {
+            Ready::Up => Ok(()),
+            Ready::Exited => bail!(
+                "{name} exited before its node was up; its log:\n{}",
+                self.sup.log_tail(&name, TAIL)
+            ),
+            Ready::TimedOut => bail!("watchdog: no live {name} node within {STARTUP:?}"),
         }
-        Ok(())
     }
 
     /// Waits up to `timeout` for `name` to exit with status 0; fails as soon as another child
     /// dies with an error.
     pub fn expect_exit(&mut self, name: &str, timeout: Duration) -> Result<Exit> {
-        let i = self.index(name);
-        let mut others = std::mem::take(&mut self.children);
-        let mut me = others.remove(i);
         let mut load = self.load.take();
-        let r = me.wait_timeout(timeout, || {
+        let r = self.sup.wait_ended(name, timeout, |sup, events| {
             if let Some(l) = &mut load {
                 l.sample();
             }
-            for c in &mut others {
-                if let Some(e) = c.try_wait()? {
-                    if !e.success() {
-                        bail!(
-                            "{} failed ({}) while waiting for {name}; its log:\n{}",
-                            c.name,
-                            e.describe(),
-                            c.log_tail(TAIL)
-                        );
-                    }
-                }
-            }
-            Ok(())
+            fail_on_error(sup, events, name)
         });
-        others.insert(i, me);
-        self.children = others;
         self.load = load;
-        let c = &self.children[i];
         match r? {
             Some(e) if e.success() => Ok(e),
             Some(e) => bail!(
                 "{name} failed ({}); its log:\n{}",
                 e.describe(),
-                c.log_tail(TAIL)
+                self.sup.log_tail(name, TAIL)
             ),
             None => bail!(
                 "watchdog: {name} did not finish within {timeout:?}; its log:\n{}",
-                c.log_tail(TAIL)
+                self.sup.log_tail(name, TAIL)
             ),
         }
     }
 
     /// SIGTERMs `name` (clean shutdown) and reaps it; it must exit 0 within a few seconds.
     pub fn terminate(&mut self, name: &str) -> Result<Exit> {
-        let i = self.index(name);
-        let c = &mut self.children[i];
-        if let Some(e) = c.try_wait()? {
+        if let Some(e) = self.sup.ended(name) {
             bail!(
                 "{name} had exited early ({}); its log:\n{}",
                 e.describe(),
-                c.log_tail(TAIL)
+                self.sup.log_tail(name, TAIL)
             );
         }
-        let e = c.stop(Duration::from_secs(5))?;
+        let e = self.sup.terminate(name, Duration::from_secs(5))?;
         if !e.success() {
             bail!(
                 "{name} did not stop cleanly on SIGTERM ({}); its log:\n{}",
                 e.describe(),
-                c.log_tail(TAIL)
+                self.sup.log_tail(name, TAIL)
             );
         }
         Ok(e)
     }
 
-    /// Waits until iceoryx2 lists a live node named `role` on the prefix.
-    pub fn wait_alive(&mut self, name: &str, role: &str) -> Result<()> {
-        let deadline = std::time::Instant::now() + STARTUP;
-        loop {
-            let l = liveness(&self.prefix)?;
-            let up = match role {
-                "plant" => l.plant,
-                "controller" => l.controller,
-                "observer" => l.observer,
-                _ => l.monitor,
-            };
-            if up {
-                return Ok(());
-            }
-            self.check_others("")?;
-            let i = self.index(name);
-            if let Some(e) = self.children[i].exit() {
-                bail!("{name} exited ({}) before its node was up", e.describe());
-            }
-            if crate::child::interrupted() {
-                return Err(crate::child::Interrupted.into());
-            }
-            if std::time::Instant::now() > deadline {
-                bail!("watchdog: no live {role} node within {STARTUP:?}");
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-    }
-
-    /// Starts every child's measurement window now (see [`Child::mark`]), and the sampling
-    /// of the other load on the machine.
+    /// Starts every child's measurement window now (see [`crate::child::Child::mark`]), and
+    /// the sampling of the other load on the machine.
     pub fn mark_all(&mut self) {
-        for c in &mut self.children {
-            c.mark();
-        }
+        self.sup.mark_all();
         let mut l = LoadWatch {
-            pids: self.children.iter().map(Child::pid).collect(),
+            pids: self.sup.pids(),
             last: None,
             peak: 0.0,
         };
@@ -240,36 +188,12 @@ impl RunGuard {
     /// Every child's exit, by name (all must have been reaped).
     #[must_use]
     pub fn exits(&self) -> BTreeMap<String, Exit> {
-        self.children
-            .iter()
-            .filter_map(|c| c.exit().map(|e| (c.name.clone(), e)))
-            .collect()
+        self.sup.exits()
     }
 
     /// Kills what is left and removes the prefix's shared memory.
     pub fn finish(&mut self) -> Result<()> {
-        for c in &mut self.children {
-            if c.exit().is_none() {
-                c.kill()?;
-            }
-        }
-        self.cleaned = true;
-        cleanup_run(&self.prefix)
-            .map(|_| ())
-            .with_context(|| format!("removing the shared memory of prefix {}", self.prefix))
-    }
-}
-
-impl Drop for RunGuard {
-    fn drop(&mut self) {
-        if !self.cleaned {
-            for c in &mut self.children {
-                let _ = c.kill();
-            }
-            if let Err(e) = cleanup_run(&self.prefix) {
-                eprintln!("adrc-bench: warning: cleaning prefix {}: {e}", self.prefix);
-            }
-        }
+        self.sup.finish()
     }
 }
 
@@ -378,54 +302,26 @@ pub fn run_set(
 ) -> Result<Measured> {
     config.validate()?;
     let _ = std::fs::remove_dir_all(dir);
-    std::fs::create_dir_all(dir.join("logs"))
-        .with_context(|| format!("cannot create {}", dir.display()))?;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let config_path = dir.join("bench-config.toml");
     std::fs::write(&config_path, config.to_toml_string())?;
-    let mode = match config.runtime.mode {
-        adrc_common::config::Mode::Realtime => "realtime",
-        adrc_common::config::Mode::Lockstep => "lockstep",
-    };
-    let common: Vec<String> = vec![
-        "--config".into(),
-        config_path.display().to_string(),
-        "--prefix".into(),
-        prefix.into(),
-        "--mode".into(),
-        mode.into(),
-    ];
-    let log = |name: &str| dir.join("logs").join(format!("{name}.log"));
-    let mut guard = RunGuard::new(prefix);
-    let mut monitor_args = common.clone();
-    monitor_args.extend([
-        "--out".into(),
-        dir.display().to_string(),
+    let run = RunArgs {
+        config: Some(config_path),
+        prefix: prefix.to_string(),
+        mode: config.runtime.mode,
+        out: dir.to_path_buf(),
+        law: None,
+        figures: false,
         // The run's files are exported below, after the measurement: the export formats
         // every tick as text, which is no part of the loop's cost.
-        "--no-export".into(),
-    ]);
-    guard.spawn(
-        "monitor",
-        &bins.dir.join("monitor"),
-        &monitor_args,
-        &log("monitor"),
-    )?;
-    guard.wait_alive("monitor", "monitor")?;
-    guard.spawn(
-        "observer",
-        &bins.dir.join("observer"),
-        &common,
-        &log("observer"),
-    )?;
-    guard.wait_alive("observer", "observer")?;
-    guard.spawn(
-        "controller",
-        &bins.dir.join("controller"),
-        &common,
-        &log("controller"),
-    )?;
-    guard.wait_alive("controller", "controller")?;
-    guard.spawn("plant", &bins.dir.join("plant"), &common, &log("plant"))?;
+        export: false,
+    };
+    let mut guard = RunGuard::new(prefix, dir)?;
+    for spec in ProcessSet::default().specs(&bins.dir, &run, RestartPolicy::default()) {
+        // The plant is not waited for: its start is the run's.
+        let wait = spec.role != Some(Role::Plant);
+        guard.start(spec, wait)?;
+    }
     // CPU and context switches count from the plant's start: the others' start-up is left out.
     guard.mark_all();
     let load = ForeignLoad::start();
@@ -541,8 +437,6 @@ pub struct PairSpec {
 /// Runs the two-process loop.
 pub fn run_pair(bins: &Bins, spec: &PairSpec, prefix: &str, dir: &Path) -> Result<Measured> {
     let _ = std::fs::remove_dir_all(dir);
-    std::fs::create_dir_all(dir.join("logs"))
-        .with_context(|| format!("cannot create {}", dir.display()))?;
     let mut args: Vec<String> = vec![
         "loop-peer".into(),
         "--transport".into(),
@@ -569,23 +463,19 @@ pub fn run_pair(bins: &Bins, spec: &PairSpec, prefix: &str, dir: &Path) -> Resul
         }
         a
     };
-    let log = |name: &str| dir.join("logs").join(format!("{name}.log"));
-    let mut guard = RunGuard::new(prefix);
-    guard.spawn(
-        "controller",
-        &bins.me,
-        &side("controller", spec.cores[1]),
-        &log("controller"),
-    )?;
-    if spec.transport == "iceoryx2" {
-        guard.wait_alive("controller", "controller")?;
-    }
-    guard.spawn(
-        "plant",
-        &bins.me,
-        &side("plant", spec.cores[0]),
-        &log("plant"),
-    )?;
+    let peer = |name: &str, role: Option<Role>, core: Option<usize>| Spec {
+        name: name.to_string(),
+        role,
+        program: bins.me.clone(),
+        args: side(name, core),
+        policy: RestartPolicy::default(),
+    };
+    let mut guard = RunGuard::new(prefix, dir)?;
+    // Over iceoryx2 the plant side starts once the controller side's node is up; a socket
+    // peer has no node (the plant side retries its connection).
+    let node = (spec.transport == "iceoryx2").then_some(Role::Controller);
+    guard.start(peer("controller", node, spec.cores[1]), true)?;
+    guard.start(peer("plant", None, spec.cores[0]), false)?;
     guard.mark_all();
     let load = ForeignLoad::start();
     let ticks_time = Duration::from_secs_f64(spec.period_s * spec.ticks as f64);

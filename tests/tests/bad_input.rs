@@ -764,8 +764,8 @@ fn the_launcher_refuses_to_append_a_new_run_to_an_old_one() {
     run.finish();
 }
 
-/// `scripts/launch.sh` with `bad` validates it once, before starting anything: exit 2, the
-/// plant's one error line and the launcher's, no run directory, no iceoryx2 file.
+/// `scripts/launch.sh` with `bad` validates it once, before starting anything: exit 2, one
+/// error line naming the field, no run directory, no iceoryx2 file.
 fn launcher_refuses_leaving_nothing_behind(run: &mut Run, bad: &BadConfig) {
     let prefix = run.prefix.clone();
     let out = run.path(&format!("launch-{}", bad.case));
@@ -786,16 +786,10 @@ fn launcher_refuses_leaving_nothing_behind(run: &mut Run, bad: &BadConfig) {
     let stderr = run.stderr(&name);
     bad.assert_refused("launch.sh", status, &stderr);
     let errors: Vec<&str> = stderr.lines().filter(|l| l.contains("error")).collect();
-    assert_eq!(
-        errors.len(),
-        2,
-        "launch.sh with {} config: expected the plant's error and the launcher's, got:\n{stderr}",
-        bad.case
-    );
     assert!(
-        stderr.starts_with("plant: error: ")
-            && stderr.contains("launch: error: invalid configuration, nothing was started"),
-        "launch.sh with {} config:\n{stderr}",
+        errors.len() == 1
+            && errors[0].starts_with("launch: error: invalid configuration, nothing was started: "),
+        "launch.sh with {} config: expected one line naming the field, got:\n{stderr}",
         bad.case
     );
     bad.assert_left_nothing("launch.sh", &prefix, &out);

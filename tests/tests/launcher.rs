@@ -1,4 +1,4 @@
-//! `scripts/launch.sh`, judged by its exit paths: exit 1 when law (16) exceeded Γ̄, when the
+//! `scripts/launch.sh` (which runs `adrc-launch`), judged by its exit paths: exit 1 when law (16) exceeded Γ̄, when the
 //! plant applied more than Γ̄, when a process failed or when no summary was written; 130 on
 //! Ctrl-C (SIGINT to its process group, as a terminal sends it) and on SIGINT to the launcher
 //! alone, 143 on SIGTERM; and, killed outright (SIGKILL), a process set that still stops. After
@@ -37,8 +37,8 @@ const FAILED_PLANT_TIMEOUT: Duration = Duration::from_secs(30);
 /// SIGKILL and the shared-memory cleanup (well under a second); 15 s leaves room for a loaded
 /// machine without letting a hang pass.
 const STOP_TIMEOUT: Duration = Duration::from_secs(15);
-/// The roles' binaries and the cleanup tool the launcher needs in its `--bin-dir`.
-const BINARIES: &[&str] = &["plant", "controller", "observer", "monitor", "adrc-shm"];
+/// The roles' binaries the launcher needs in its `--bin-dir`.
+const BINARIES: &[&str] = &["plant", "controller", "observer", "monitor"];
 
 /// A `--bin-dir` of symlinks to the real binaries, with the binaries named in `scripts`
 /// replaced by shell scripts of the given text.
@@ -73,6 +73,17 @@ fn monitor_reporting(out: &Path, key: &str, value: u64) -> String {
 /// Starts `scripts/launch.sh` (process name `launch`, its own process group) on `config` with
 /// the binaries of `bin`, into `<run>/launch`, with `extra` options. Returns the run directory.
 fn start_launcher(run: &mut Run, config: &Path, bin: &Path, extra: &[&str]) -> PathBuf {
+    start_launcher_as(run, "launch", config, bin, extra)
+}
+
+/// [`start_launcher`] as process `name` of the run, into `<run>/<name>`.
+fn start_launcher_as(
+    run: &mut Run,
+    name: &str,
+    config: &Path,
+    bin: &Path,
+    extra: &[&str],
+) -> PathBuf {
     // bash cannot trap a signal that was ignored when it started: a test binary started in the
     // background of a non-interactive shell would hand SIGINT ignored to the launcher.
     // SAFETY: signal(2) with SIG_DFL on this test process; no handler, no memory involved.
@@ -80,7 +91,7 @@ fn start_launcher(run: &mut Run, config: &Path, bin: &Path, extra: &[&str]) -> P
         libc::signal(libc::SIGINT, libc::SIG_DFL);
         libc::signal(libc::SIGTERM, libc::SIG_DFL);
     }
-    let out = run.path("launch");
+    let out = run.path(name);
     run.watch_pid_dir(out.join("pids"));
     let script = support::workspace_dir().join("scripts/launch.sh");
     let mut args: Vec<OsString> = vec![
@@ -95,7 +106,7 @@ fn start_launcher(run: &mut Run, config: &Path, bin: &Path, extra: &[&str]) -> P
         "--no-figures".into(),
     ];
     args.extend(extra.iter().map(OsString::from));
-    run.spawn("launch", &script, args);
+    run.spawn(name, &script, args);
     out
 }
 
@@ -159,8 +170,9 @@ fn processes() -> Vec<ProcInfo> {
     found
 }
 
-/// The launcher's pid: our child running `launch.sh` with this run's prefix (looked for for up
-/// to 5 s: right after the spawn the child may not have exec'd the script yet).
+/// The launcher's pid: our child running `adrc-launch` (which `launch.sh` execs) with this
+/// run's prefix (looked for for up to 5 s: right after the spawn the child may not have exec'd
+/// the launcher yet).
 fn launcher_pid(run: &Run) -> i32 {
     let me = std::process::id() as i32;
     let deadline = Instant::now() + Duration::from_secs(5);
@@ -168,7 +180,7 @@ fn launcher_pid(run: &Run) -> i32 {
         let found: Vec<ProcInfo> = processes()
             .into_iter()
             .filter(|p| {
-                p.ppid == me && p.cmdline.contains("launch.sh") && p.cmdline.contains(&run.prefix)
+                p.ppid == me && p.cmdline.contains("adrc-launch") && p.cmdline.contains(&run.prefix)
             })
             .collect();
         match found.as_slice() {
@@ -501,6 +513,44 @@ fn sigterm_to_the_process_group_exits_143_and_leaves_nothing() {
     signal_stops_everything("l-sigterm-grp", libc::SIGTERM, true, 143);
 }
 
+/// Issue 10: SIGTERM to the launcher alone stops everything within 5 s (its SIGTERM grace
+/// is 3 s; the processes stop in well under one).
+#[test]
+fn sigterm_to_the_launcher_alone_ends_the_run_within_5_s() {
+    let _serial = machine_serial();
+    let mut run = Run::new("l-sigterm-5s");
+    let pgid = signal_running_launch(&mut run, libc::SIGTERM, false, Duration::from_secs(1));
+    let status = run.wait("launch", Duration::from_secs(5));
+    assert_exit(
+        &mut run,
+        status,
+        143,
+        "interrupted, stopping the process set",
+    );
+    assert_all_stopped(&mut run, pgid, "after the launcher's exit");
+    run.finish();
+}
+
+/// The pids in a launcher's `pids/` whose process still runs (and is this run's).
+fn roles_alive(run: &Run, out: &Path) -> Vec<String> {
+    let mut alive = Vec::new();
+    for role in ["monitor", "observer", "controller", "plant"] {
+        let Ok(text) = fs::read_to_string(out.join(format!("pids/{role}.pid"))) else {
+            continue;
+        };
+        let Ok(pid) = text.trim().parse::<i32>() else {
+            continue;
+        };
+        if processes()
+            .iter()
+            .any(|p| p.pid == pid && p.state != 'Z' && p.cmdline.contains(&run.prefix))
+        {
+            alive.push(format!("{role} ({pid})"));
+        }
+    }
+    alive
+}
+
 #[test]
 fn a_sigkilled_launcher_leaves_nothing_running() {
     let _serial = machine_serial();
@@ -509,6 +559,30 @@ fn a_sigkilled_launcher_leaves_nothing_running() {
     let pgid = signal_running_launch(&mut run, libc::SIGKILL, false, Duration::from_millis(2500));
     let status = run.wait("launch", STOP_TIMEOUT);
     assert_eq!(status.code(), None, "SIGKILL: {}", describe(status));
+    // The kernel SIGTERMs the children as their launcher dies (PR_SET_PDEATHSIG): 1 s later
+    // none of them runs.
+    std::thread::sleep(Duration::from_secs(1));
+    let out = run.path("launch");
+    let alive = roles_alive(&run, &out);
+    if !alive.is_empty() {
+        run.fail(&format!(
+            "1 s after SIGKILL of the launcher, still running: {alive:?}"
+        ));
+    }
     assert_all_stopped(&mut run, pgid, "after SIGKILL of the launcher");
+    // The next launch on the same prefix starts cleanly and runs to its end.
+    let config = short_config(&run, 0.5, Mode::Lockstep);
+    let bin = run.path("bin");
+    start_launcher_as(&mut run, "relaunch", &config, &bin, &["--mode", "lockstep"]);
+    let status = run.wait("relaunch", RUN_TIMEOUT);
+    if !status.success() {
+        let stderr = run.stderr("relaunch");
+        run.fail(&format!(
+            "the launch after the SIGKILL failed ({}):\n{stderr}",
+            describe(status)
+        ));
+    }
+    let summary = read_json(&run.path("relaunch/summary.json"));
+    assert_eq!(summary["ticks"], 501, "{summary:#}");
     run.finish();
 }

@@ -648,35 +648,45 @@ impl Drop for Run {
     }
 }
 
-/// The arguments every process of a loop takes.
-fn common_args(run: &Run, config: &Path, mode: Mode) -> Vec<OsString> {
-    vec![
-        "--config".into(),
-        config.into(),
-        "--prefix".into(),
-        run.prefix.clone().into(),
-        "--mode".into(),
-        mode_arg(mode).into(),
-    ]
-}
-
 /// How long a process may take to bring its node up.
 const STARTUP: Duration = Duration::from_secs(20);
 
-/// Starts the plant's peers directly (no launcher), in the order of dependence: monitor,
-/// observer, controller. Each one's node must be listed before the next is started, so that
+/// How each process of the loop is started: the launcher's process set and arguments
+/// (`adrc_launch::set`), so that the tests start exactly what `scripts/launch.sh` starts.
+fn loop_specs(
+    run: &Run,
+    config: &Path,
+    mode: Mode,
+    law: Law,
+    out: &Path,
+) -> Vec<adrc_launch::supervisor::Spec> {
+    let args = adrc_launch::set::RunArgs {
+        config: Some(config.to_path_buf()),
+        prefix: run.prefix.clone(),
+        mode,
+        out: out.to_path_buf(),
+        law: Some(law),
+        figures: false,
+        export: true,
+    };
+    adrc_launch::set::ProcessSet::default().specs(
+        &bin_dir(),
+        &args,
+        adrc_launch::set::RestartPolicy::default(),
+    )
+}
+
+/// Starts the plant's peers directly (no launcher), in the process set's order (monitor,
+/// observer, controller). Each one's node must be listed before the next is started, so that
 /// the monitor and the observer listen before the plant can publish tick 0.
 pub fn start_peers(run: &mut Run, config: &Path, mode: Mode, law: Law, out: &Path) {
-    let mut args = common_args(run, config, mode);
-    args.extend(["--out".into(), out.into(), "--no-figures".into()]);
-    run.spawn("monitor", &bin("monitor"), args);
-    run.wait_alive("monitor", "monitor", STARTUP);
-    run.spawn("observer", &bin("observer"), common_args(run, config, mode));
-    run.wait_alive("observer", "observer", STARTUP);
-    let mut args = common_args(run, config, mode);
-    args.extend(["--law".into(), law.name().into()]);
-    run.spawn("controller", &bin("controller"), args);
-    run.wait_alive("controller", "controller", STARTUP);
+    for spec in loop_specs(run, config, mode, law, out) {
+        if spec.name == "plant" {
+            continue;
+        }
+        run.spawn(&spec.name, &bin(&spec.name), spec.args);
+        run.wait_alive(&spec.name, &spec.name, STARTUP);
+    }
     // The leftover check at the end of the test is only meaningful if it sees live files.
     let live = leftover_files(&run.prefix);
     let in_shm = live.iter().any(|p| p.starts_with("/dev/shm"));
@@ -692,7 +702,12 @@ pub fn start_peers(run: &mut Run, config: &Path, mode: Mode, law: Law, out: &Pat
 
 /// Starts the plant, which starts the run.
 pub fn start_plant(run: &mut Run, config: &Path, mode: Mode) {
-    run.spawn("plant", &bin("plant"), common_args(run, config, mode));
+    let out = run.path("unused");
+    let plant = loop_specs(run, config, mode, Law::Adrc, &out)
+        .into_iter()
+        .find(|s| s.name == "plant")
+        .expect("the process set has a plant");
+    run.spawn("plant", &bin("plant"), plant.args);
 }
 
 /// The four processes of a loop: [`start_peers`], then [`start_plant`].

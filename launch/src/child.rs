@@ -1,61 +1,24 @@
-//! Child processes with their resource usage, and the benchmark's own signal handling.
+//! Child processes with their resource usage.
 //!
 //! Children are reaped with `wait4(2)`, which hands back their `rusage`: CPU time (user +
 //! system) and context switches (voluntary + involuntary), the per-process figures of the
 //! benchmark. A [`Child`] that is dropped unreaped is SIGKILLed and reaped, and every child
-//! gets SIGTERM when the benchmark dies (`PR_SET_PDEATHSIG`), so no run outlives it.
+//! gets SIGTERM when the thread that started it dies (`PR_SET_PDEATHSIG`), so no run outlives
+//! its launcher. Start children from the thread that lives longest (the main thread): the
+//! signal follows the parent *thread*, not the process.
 
 use std::fs::File;
 use std::os::unix::process::CommandExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 
+use crate::signals::{interrupted, Interrupted};
+
 /// How often waits poll their children: rare enough not to disturb the loop being measured.
 const POLL: Duration = Duration::from_millis(10);
-
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    INTERRUPTED.store(true, Ordering::SeqCst);
-}
-
-/// Makes SIGINT, SIGTERM and SIGHUP set a flag instead of killing the process, so that a
-/// Ctrl-C stops the children and cleans up their shared memory before exiting.
-pub fn install_signal_flag() {
-    for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
-        // SAFETY: the handler only stores to an atomic (async-signal-safe); the sigaction is
-        // zero-initialised and then filled in, as sigaction(2) expects.
-        unsafe {
-            let mut sa: libc::sigaction = std::mem::zeroed();
-            sa.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as usize;
-            libc::sigemptyset(&mut sa.sa_mask);
-            sa.sa_flags = 0;
-            libc::sigaction(sig, &sa, std::ptr::null_mut());
-        }
-    }
-}
-
-/// True once SIGINT/SIGTERM/SIGHUP arrived (with [`install_signal_flag`]).
-#[must_use]
-pub fn interrupted() -> bool {
-    INTERRUPTED.load(Ordering::SeqCst)
-}
-
-/// The error of a wait cut short by a signal (main maps it to exit status 130).
-#[derive(Debug, Clone, Copy)]
-pub struct Interrupted;
-
-impl std::fmt::Display for Interrupted {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("interrupted")
-    }
-}
-
-impl std::error::Error for Interrupted {}
 
 /// The CPU set of every CPU this process may use when it starts (its inherited mask).
 fn all_cpus() -> libc::cpu_set_t {
@@ -105,6 +68,18 @@ impl Exit {
     #[must_use]
     pub fn success(&self) -> bool {
         libc::WIFEXITED(self.status) && libc::WEXITSTATUS(self.status) == 0
+    }
+
+    /// The status as a shell reports it: the exit code, or 128 + the signal's number.
+    #[must_use]
+    pub fn shell_status(&self) -> i32 {
+        if libc::WIFEXITED(self.status) {
+            libc::WEXITSTATUS(self.status)
+        } else if libc::WIFSIGNALED(self.status) {
+            128 + libc::WTERMSIG(self.status)
+        } else {
+            255
+        }
     }
 
     /// `exit 2`, `signal 9`.
@@ -157,15 +132,68 @@ pub fn proc_usage(pid: libc::pid_t) -> Option<(Duration, u64)> {
     Some((Duration::from_nanos(ticks * 1_000_000_000 / hz), cs))
 }
 
+/// The state letter of a live process (`R`, `S`, `T` stopped, `Z` zombie, …), from /proc.
+#[must_use]
+pub fn proc_state(pid: libc::pid_t) -> Option<char> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    stat[stat.rfind(')')? + 1..].trim_start().chars().next()
+}
+
+/// SIGCONTs the stopped ones among `pids` (a frozen process cannot act on SIGTERM) and gives
+/// them a moment to run. Only the stopped ones, and before any SIGTERM: pending together,
+/// SIGTERM (15) is delivered before SIGCONT (18), and iceoryx2's handler, which catches both,
+/// then keeps SIGCONT as the last signal and the process never sees its termination request.
+pub fn wake_stopped(pids: &[libc::pid_t]) {
+    let mut woke = false;
+    for &pid in pids {
+        if matches!(proc_state(pid), Some('T' | 't')) {
+            // SAFETY: kill(2) on a process of this run; no memory involved.
+            unsafe {
+                libc::kill(pid, libc::SIGCONT);
+            }
+            woke = true;
+        }
+    }
+    if woke {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 fn timeval(t: libc::timeval) -> Duration {
     Duration::from_secs(t.tv_sec as u64) + Duration::from_micros(t.tv_usec as u64)
 }
 
 impl Child {
-    /// Starts `program args` with stdout and stderr appended to `log`, in a process group of
-    /// its own (a Ctrl-C reaches the benchmark only, which stops the children itself).
+    /// Starts `program args` with stdout and stderr written to `log` (truncated), in a process
+    /// group of its own (a Ctrl-C reaches the launcher only, which stops the children itself,
+    /// in its order: the monitor last, so that it records the others' end).
     pub fn spawn(name: &str, program: &Path, args: &[String], log: &Path) -> Result<Child> {
         let out = File::create(log).with_context(|| format!("cannot create {}", log.display()))?;
+        Child::spawn_into(name, program, args, log, out)
+    }
+
+    /// [`Child::spawn`], appending to `log` (a restarted process continues its log).
+    pub fn spawn_appending(
+        name: &str,
+        program: &Path,
+        args: &[String],
+        log: &Path,
+    ) -> Result<Child> {
+        let out = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(log)
+            .with_context(|| format!("cannot open {}", log.display()))?;
+        Child::spawn_into(name, program, args, log, out)
+    }
+
+    fn spawn_into(
+        name: &str,
+        program: &Path,
+        args: &[String],
+        log: &Path,
+        out: File,
+    ) -> Result<Child> {
         let err = out.try_clone()?;
         let mut cmd = Command::new(program);
         cmd.args(args)
@@ -176,12 +204,19 @@ impl Child {
         // The benchmark itself may be pinned (see [`pin_self_to`]); its children start with
         // every CPU allowed and pin themselves as their config says.
         let all = all_cpus();
+        // SAFETY: getpid has no preconditions.
+        let parent = unsafe { libc::getpid() };
         // SAFETY: prctl and sched_setaffinity are async-signal-safe syscalls; the closure only
         // reads `all`, a plain cpu_set_t copied into it before the fork.
         unsafe {
             cmd.pre_exec(move || {
-                // The child gets SIGTERM (a clean shutdown) if the benchmark dies first.
+                // The child gets SIGTERM (a clean shutdown) if its launcher dies first. A
+                // launcher that died between the fork and this call would never send it: then
+                // the child has been re-parented already, and must not start at all.
                 libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM, 0, 0, 0);
+                if libc::getppid() != parent {
+                    return Err(std::io::Error::other("the launcher died during the start"));
+                }
                 libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &all);
                 Ok(())
             });
