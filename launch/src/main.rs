@@ -22,7 +22,12 @@ use clap::{Parser, ValueEnum};
 /// (everything is stopped and cleaned up first). Killed outright (SIGKILL), its processes get
 /// SIGTERM from the kernel and a guardian removes the run's shared memory.
 #[derive(Debug, Parser)]
-#[command(version, args_override_self = true)]
+#[command(
+    version,
+    args_override_self = true,
+    after_help = "scripts/launch.sh takes the same options, and --no-build (it builds the \
+                  release binaries first unless given --no-build or --bin-dir)."
+)]
 struct Args {
     /// TOML configuration (default: the built-in paper scenario, as config/paper.toml).
     #[arg(long, value_name = "FILE")]
