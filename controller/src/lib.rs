@@ -4,7 +4,9 @@
 //! * [`reference`](mod@reference): q_d(t) integrated from ω_d(t) by RK4, with ω̇_d analytic;
 //! * [`law`]: the saturation σ_M (15), [`law::bounded_law`] (16), [`law::comparison_law`] (17);
 //! * [`node`]: [`Controller`], the component that turns `State(k)` and the newest `Estimate`
-//!   into `Torque(k)`, shared by the controller process and the in-process simulation.
+//!   into `Torque(k)`, shared by the controller process and the in-process simulation;
+//! * [`protocol`]: the controller process's tick protocol (which States it answers, what
+//!   lockstep waits for, what the published Torque carries), pure and unit-tested.
 //!
 //! ```
 //! use adrc_common::config::Config;
@@ -20,6 +22,7 @@
 
 pub mod law;
 pub mod node;
+pub mod protocol;
 pub mod reference;
 
 pub use node::Controller;

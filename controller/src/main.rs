@@ -1,26 +1,24 @@
 //! `controller`: law (16) (or (17)) as a process: `State(k)` + newest `Estimate` → `Torque(k)`.
+//!
+//! The decisions (which States are answered, what lockstep waits for, what Torque(k) carries)
+//! are [`adrc_controller::protocol`]'s; this shell does the I/O and the waiting.
 
 use std::process::ExitCode;
 
-use adrc_common::config::{Law, Mode};
-use adrc_common::gate::{TickGate, Verdict};
+use adrc_common::config::Law;
 use adrc_common::sample::{Estimate, State, Torque};
-use adrc_controller::node::RecentEstimates;
+use adrc_controller::protocol::{Decision, TickProtocol, ESTIMATES_KEPT, TORQUE_SUBSCRIBERS};
 use adrc_controller::Controller;
 use adrc_ipc::channel::idle_aware;
 use adrc_ipc::clock::monotonic_ns;
-use adrc_ipc::service::{role_names, Stream};
+use adrc_ipc::service::Stream;
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::{Parser, ValueEnum};
 
 /// Waits are cut into slices this long so that SIGINT/SIGTERM is noticed while idle.
 const SLICE_NS: u64 = 50_000_000;
-/// Peers that subscribe to Torque: the plant, the observer and the monitor.
-const TORQUE_SUBSCRIBERS: &[Role] = &[Role::Plant, Role::Observer, Role::Monitor];
-/// Recent estimates kept to pick the newest one with tick ≤ k.
-const ESTIMATES_KEPT: usize = 8;
 
 fn main() -> ExitCode {
     exit_code("controller", run(&Args::parse()))
@@ -45,80 +43,50 @@ fn run(args: &Args) -> Result<()> {
     let notify = rt.plant.wait.needs_notification() || rt.observer.wait.needs_notification();
     let torques = node.outbox::<Torque>(Stream::Torque, notify)?;
     let mut controller = Controller::new(&config, law)?;
-    let lockstep = rt.mode == Mode::Lockstep;
+    let mut protocol = TickProtocol::new(&config, law);
     let (wait, budget_ns) = (rt.controller.wait, rt.controller.spin_budget_us * 1000);
-
-    let mut state_gate = TickGate::new();
-    let mut recent = RecentEstimates::new(ESTIMATES_KEPT);
+    let stop = || node.termination_requested();
 
     let mut last_input_ns = monotonic_ns();
-    while !node.termination_requested() {
+    while !stop() {
         // Spinning while the plant is gone would burn a core for nothing: back off when idle.
         let strategy = idle_aware(wait, last_input_ns);
         let deadline = monotonic_ns() + SLICE_NS;
         let Some(state) = states.recv_until(strategy, budget_ns, deadline, Some)? else {
             continue;
         };
-        let received_ns = monotonic_ns();
-        last_input_ns = received_ns;
-        if let Verdict::Reject(_) =
-            state_gate.admit(state.header.epoch, state.header.tick, state.is_finite())
-        {
-            continue;
+        last_input_ns = monotonic_ns();
+        let mut decision = protocol.on_state(state, last_input_ns);
+        if decision == Decision::WaitForSubscribers {
+            let deadline = protocol.subscriber_deadline_ns(monotonic_ns());
+            match torques.wait_for_subscribers(TORQUE_SUBSCRIBERS, deadline, stop) {
+                Some(missing) => decision = protocol.on_subscribers(&missing)?,
+                None => return Ok(()),
+            }
         }
-        let (epoch, k) = (state.header.epoch, state.header.tick);
-        if lockstep && law == Law::Adrc && k == 0 {
-            // Torque samples are not kept for late joiners: an observer that subscribes after
-            // Torque(0) would never produce Estimate(1) and lockstep would stall. Start the
-            // epoch only once plant, observer and monitor all listen.
-            let deadline = monotonic_ns() + (rt.startup_timeout_s * 1e9) as u64;
-            let missing = torques.wait_for_subscribers(TORQUE_SUBSCRIBERS, deadline, || {
-                node.termination_requested()
-            });
-            let Some(missing) = missing else {
+        if decision == Decision::TakeEstimates {
+            estimates.drain(|e| _ = protocol.on_estimate(e))?;
+            decision = protocol.estimates_taken();
+        }
+        while let Decision::WaitForEstimate(_) = decision {
+            if stop() {
                 return Ok(());
-            };
-            if !missing.is_empty() {
-                bail!(
-                    "lockstep needs plant, observer and monitor on Torque; no subscriber of the \
-                     {} connected within {} s",
-                    role_names(&missing),
-                    rt.startup_timeout_s
-                );
             }
+            let until_ns = monotonic_ns() + SLICE_NS;
+            let next = estimates
+                .recv_until(wait, budget_ns, until_ns, |e| Some(protocol.on_estimate(e)))?;
+            decision = next.unwrap_or(decision);
         }
-        estimates.drain(|e| recent.keep(e, epoch))?;
-        if lockstep && law == Law::Adrc && k > 0 {
-            // Lockstep: Estimate(k) is part of tick k; wait for it (the observer computes it
-            // from Torque(k−1) while the plant integrates).
-            while !recent.has(epoch, k) {
-                if node.termination_requested() {
-                    return Ok(());
-                }
-                if let Some(e) =
-                    estimates.recv_until(wait, budget_ns, monotonic_ns() + SLICE_NS, Some)?
-                {
-                    recent.keep(e, epoch);
-                }
-            }
-        }
-        // The controller's own time starts once its inputs are complete (not while it waited).
         let compute_start_ns = monotonic_ns();
-        let estimate = recent.newest_for(epoch, k);
-        let mut torque = controller.on_state(&state, estimate);
-        torque.state_publish_ns = state.header.publish_ns;
-        torque.state_receive_ns = received_ns;
-        let rejected = state_gate.rejected().total() + recent.rejected();
-        torque.header.rejected_samples = rejected as u32;
-        torque.header.publish_ns = monotonic_ns();
-        torque.compute_ns = torque.header.publish_ns - compute_start_ns;
-        torques.send(&torque)?;
+        // Nothing to answer: the State was rejected (and counted).
+        let Some((state, estimate)) = protocol.inputs() else {
+            continue;
+        };
+        let torque = controller.on_state(state, estimate);
+        torques.send(&protocol.stamp(torque, compute_start_ns, monotonic_ns()))?;
     }
     Ok(())
 }
-
-// ---------------------------------------------------------------------------------------------
-// Command line.
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum LawArg {
