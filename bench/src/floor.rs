@@ -1,22 +1,28 @@
 //! The floor: one tick's computation in-process, no IPC — `Plant::state`,
-//! `Controller::on_state`, `Observer::on_torque`, `Plant::step`, in the order of
-//! `adrc_sim::simulate` (docs/design.md, Processes).
+//! `Controller::on_state`, `Observer::on_torque`, `Plant::step`: [`tick::Loop`], the tick order
+//! `adrc_sim::simulate` runs (docs/design.md, Processes).
 //!
 //! Ticks are timed in batches (one clock read per batch, so the clock's own cost is spread
 //! over the batch); each batch gives one ns/tick value, and the percentiles are over batches.
 //! The scenario restarts every horizon (fresh components, outside the timed region), so the
 //! ticks measured are the paper scenario's, pulses included.
 
+use std::convert::Infallible;
 use std::hint::black_box;
 
 use adrc_common::config::{Config, Law};
-use adrc_common::sample::Estimate;
-use adrc_controller::Controller;
 use adrc_ipc::clock::monotonic_ns;
 use adrc_monitor::latency::LatencyHistogram;
-use adrc_observer::Observer;
-use adrc_plant::Plant;
 use anyhow::Result;
+
+use tick::Loop;
+
+// The loop's tick order, `adrc_sim::tick`: the same source file, compiled into this crate
+// (which does not depend on `adrc-sim`); the two-process loop's plant side (`crate::peer`)
+// runs its `step_tick` too.
+#[path = "../../sim/src/tick.rs"]
+#[allow(dead_code)]
+pub mod tick;
 
 /// Ticks per timed batch.
 pub const BATCH: u64 = 100;
@@ -45,18 +51,12 @@ pub fn measure(ticks: u64) -> Result<Floor> {
     let mut done = 0;
     while done < batches {
         // One episode: the scenario from t = 0.
-        let mut plant = Plant::new(&config)?;
-        let mut controller = Controller::new(&config, Law::Adrc)?;
-        let mut observer = Observer::new(&config)?;
-        let mut estimate: Option<Estimate> = None;
+        let mut tick_loop = Loop::new(&config, Law::Adrc)?;
         let mut k = 0;
         while k + BATCH <= horizon && done < batches {
             let start = monotonic_ns();
             for _ in 0..BATCH {
-                let state = plant.state();
-                let torque = controller.on_state(&state, estimate.as_ref());
-                estimate = Some(observer.on_torque(&torque));
-                black_box(plant.step(&torque.torque()));
+                black_box(tick_loop.tick());
             }
             let dt = monotonic_ns() - start;
             elapsed_ns += dt;
@@ -69,22 +69,19 @@ pub fn measure(ticks: u64) -> Result<Floor> {
     // Per part, each call timed (a smaller sample).
     let mut sums = [0u64; 3];
     let mut n = 0u64;
-    let mut plant = Plant::new(&config)?;
-    let mut controller = Controller::new(&config, Law::Adrc)?;
-    let mut observer = Observer::new(&config)?;
-    let mut estimate: Option<Estimate> = None;
+    let mut tick_loop = Loop::new(&config, Law::Adrc)?;
+    // The time each part of the tick ended, by `Part::index` (the last tick, which has no
+    // estimate and no step, is never reached: at most `horizon` ticks, 0..horizon).
+    let mut at = [0u64; 4];
     for _ in 0..horizon.min(ticks.max(1)) {
-        let state = plant.state();
-        let t0 = monotonic_ns();
-        let torque = controller.on_state(&state, estimate.as_ref());
-        let t1 = monotonic_ns();
-        estimate = Some(observer.on_torque(&torque));
-        let t2 = monotonic_ns();
-        black_box(plant.step(&torque.torque()));
-        let t3 = monotonic_ns();
-        sums[0] += t3 - t2;
-        sums[1] += t1 - t0;
-        sums[2] += t2 - t1;
+        tick_loop.tick_with(|part| {
+            at[part.index()] = monotonic_ns();
+            Ok::<(), Infallible>(())
+        })?;
+        let [state, torque, estimate, step] = at;
+        sums[0] += step - estimate;
+        sums[1] += torque - state;
+        sums[2] += estimate - torque;
         n += 1;
     }
     Ok(Floor {

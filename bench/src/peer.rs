@@ -1,29 +1,33 @@
 //! `adrc-bench loop-peer`: one side of the two-process critical-path loop, over either
 //! transport (the comparison iceoryx2 / Unix domain sockets).
 //!
-//! The plant side runs the real [`Plant`]: per tick it publishes `State(k)` (paced on
-//! CLOCK_MONOTONIC in realtime, back to back in lockstep), waits for `Torque(k)` (realtime: until
-//! `deadline_fraction`·h after publishing, then it is a deadline miss and the last torque is
-//! held), records State published → Torque received in a [`LatencyHistogram`] and integrates
-//! one period. The controller side runs the real [`Controller::on_state`] (law (16), without
-//! the observer's estimate, which is off the critical path) and answers every State. The
-//! plant side writes `result.json` and `loop_latency.hgrm` into `--out`.
+//! The plant side runs the real [`Plant`] in the loop's tick order ([`step_tick`]) under the
+//! plant's own [`TickProtocol`]: per tick it publishes `State(k)` (paced on CLOCK_MONOTONIC in
+//! realtime, back to back in lockstep), waits for `Torque(k)` (realtime: until
+//! `deadline_fraction`·h after publishing, then it is a deadline miss: the last torque is held
+//! `hold_ticks` ticks, then zero torque is applied, as the plant does), records State
+//! published → Torque received in a [`LatencyHistogram`] and integrates one period. The
+//! controller side runs the real [`Controller::on_state`] (law (16), without the observer's
+//! estimate, which is off the critical path) and answers every State. The plant side writes
+//! `result.json` and `loop_latency.hgrm` into `--out`.
 
 use std::io::Write as _;
 use std::path::PathBuf;
 
-use adrc_common::config::{Config, Law, WaitStrategy};
+use adrc_common::config::{Config, Law, Mode, WaitStrategy};
 use adrc_common::flags;
 use adrc_common::sample::{State, Torque};
 use adrc_controller::Controller;
 use adrc_ipc::clock::{monotonic_ns, sleep_then_spin_until_ns};
 use adrc_monitor::latency::LatencyHistogram;
 use adrc_monitor::summary::LatencyNs;
+use adrc_plant::protocol::{TickProtocol, TickTiming};
+use adrc_plant::schedule::Slot;
 use adrc_plant::Plant;
 use anyhow::{bail, Context, Result};
-use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use crate::floor::tick::step_tick;
 use crate::transport::{Endpoint, Iceoryx, Uds};
 use crate::{TransportArg, WaitArg};
 
@@ -64,8 +68,8 @@ pub struct PeerArgs {
     /// Tick period, s (paced runs).
     #[arg(long, default_value_t = 1e-3)]
     pub period_s: f64,
-    /// Ticks after tick 0 (the run publishes ticks 0..=N).
-    #[arg(long)]
+    /// Ticks after tick 0 (the run publishes ticks 0..=N), at least 1.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub ticks: u64,
     /// CPU to pin this side to.
     #[arg(long)]
@@ -109,7 +113,12 @@ pub fn run(args: &PeerArgs) -> Result<()> {
     let wait: WaitStrategy = args.wait.into();
     let mut config = Config::default();
     config.scenario.period_s = args.period_s;
-    config.scenario.horizon_s = args.period_s * args.ticks.max(1) as f64;
+    config.scenario.horizon_s = args.period_s * args.ticks as f64;
+    config.runtime.mode = if args.paced {
+        Mode::Realtime
+    } else {
+        Mode::Lockstep
+    };
     // Divided, as validate() does: 100 * 1e-6 rounds below 1e-4 and would let an equal margin
     // through here, for validate() to refuse.
     if config.runtime.spin_margin_us as f64 / 1e6 >= args.period_s {
@@ -157,8 +166,18 @@ fn plant_side<E: Endpoint<State, Torque>>(
     dropped: impl Fn(&E) -> u64,
 ) -> Result<()> {
     let mut plant = Plant::new(config)?;
-    let epoch = monotonic_ns();
-    let connect_deadline = epoch + CONNECT_TIMEOUT.as_nanos() as u64;
+    // The plant's own protocol decides what State(k) carries, which Torque is Torque(k) and
+    // what is applied after the wait: realtime (paced), the deadline, hold, then failsafe;
+    // lockstep (back to back), until the torque comes.
+    let mut protocol = TickProtocol::new(monotonic_ns(), config);
+    if protocol.last_tick() != args.ticks {
+        bail!(
+            "--ticks {} makes a run of ticks 0..={}",
+            args.ticks,
+            protocol.last_tick()
+        );
+    }
+    let connect_deadline = protocol.epoch() + CONNECT_TIMEOUT.as_nanos() as u64;
     while !ep.peer_connected() {
         if ep.termination_requested() {
             return Ok(());
@@ -168,8 +187,7 @@ fn plant_side<E: Endpoint<State, Torque>>(
         }
         std::thread::sleep(std::time::Duration::from_millis(1));
     }
-    let period_ns = (args.period_s * 1e9).round() as u64;
-    let deadline_ns = (config.runtime.deadline_fraction * period_ns as f64) as u64;
+    let period_ns = protocol.period_ns();
     let margin_ns = config.runtime.spin_margin_us * 1000;
     let budget_ns = args.spin_budget_us * 1000;
     let mut hist = LatencyHistogram::new();
@@ -179,65 +197,72 @@ fn plant_side<E: Endpoint<State, Torque>>(
         LatencyHistogram::new(),
     );
     let mut misses = 0u64;
-    let mut torque = Vector3::zeros();
     let t0 = monotonic_ns() + period_ns;
     let mut first_publish = None;
     let mut last_receive = 0;
-    for k in 0..=args.ticks {
+    loop {
+        let k = protocol.tick();
         if ep.termination_requested() {
             bail!("stopped at tick {k} on request");
         }
-        if args.paced {
-            sleep_then_spin_until_ns(t0 + k * period_ns, margin_ns);
-        }
-        let mut state = plant.state();
-        state.header.epoch = epoch;
-        if k == args.ticks {
-            state.header.flags |= flags::END_OF_RUN;
-        }
-        state.header.publish_ns = monotonic_ns();
-        first_publish.get_or_insert(state.header.publish_ns);
-        ep.send(&state)?;
-        let fresh = loop {
-            let deadline = if args.paced {
-                state.header.publish_ns + deadline_ns
-            } else {
-                monotonic_ns() + SLICE_NS
+        let timing = if args.paced {
+            let slot = Slot {
+                due_ns: t0 + k * period_ns,
+                slipped_ns: None,
             };
-            // Answers to earlier ticks (late ones) are consumed and ignored.
-            let got = loop {
-                match ep.recv_until(wait, budget_ns, deadline)? {
-                    Some(t) if t.header.epoch == epoch && t.header.tick == k => break Some(t),
-                    Some(_) => continue,
-                    None => break None,
+            TickTiming::realtime(slot, sleep_then_spin_until_ns(slot.due_ns, margin_ns))
+        } else {
+            TickTiming::default()
+        };
+        // The loop's tick order: State(k), the answer (here: the exchange with the controller
+        // side, which also waits for the last tick's Torque, to time it), then the plant
+        // integrates what the protocol applies, unless k is the last tick.
+        let last = step_tick(&mut plant, protocol.last_tick(), |state, last| {
+            let mut state = protocol.stamp(*state, timing);
+            state.header.publish_ns = monotonic_ns();
+            let published = state.header.publish_ns;
+            first_publish.get_or_insert(published);
+            ep.send(&state)?;
+            let fresh = loop {
+                let until = protocol.torque_deadline_ns(published, || monotonic_ns() + SLICE_NS);
+                // Answers to earlier ticks (late ones) are rejected and counted, as the plant
+                // does.
+                let got = loop {
+                    match ep.recv_until(wait, budget_ns, until)? {
+                        Some(t) => {
+                            if let Some(t) = protocol.admit(t) {
+                                break Some(t);
+                            }
+                        }
+                        None => break None,
+                    }
+                };
+                if got.is_some() || !protocol.lockstep() {
+                    break got;
+                }
+                if ep.termination_requested() {
+                    bail!("stopped at tick {k} on request");
+                }
+                if monotonic_ns() - published > STALL_NS {
+                    bail!("no Torque({k}) within {} s", STALL_NS / 1_000_000_000);
                 }
             };
-            if got.is_some() || args.paced {
-                break got;
+            let received = monotonic_ns();
+            match &fresh {
+                Some(t) => {
+                    hist.record(received - published);
+                    state_hop.record(t.state_receive_ns.saturating_sub(published));
+                    torque_hop.record(received.saturating_sub(t.header.publish_ns));
+                    compute.record(t.compute_ns);
+                    last_receive = received;
+                }
+                None => misses += 1,
             }
-            if ep.termination_requested() {
-                bail!("stopped at tick {k} on request");
-            }
-            if monotonic_ns() - state.header.publish_ns > STALL_NS {
-                bail!("no Torque({k}) within {} s", STALL_NS / 1_000_000_000);
-            }
-        };
-        let received = monotonic_ns();
-        match fresh {
-            Some(t) => {
-                hist.record(received - state.header.publish_ns);
-                state_hop.record(t.state_receive_ns.saturating_sub(state.header.publish_ns));
-                torque_hop.record(received.saturating_sub(t.header.publish_ns));
-                compute.record(t.compute_ns);
-                last_receive = received;
-                torque = t.torque();
-            }
-            None => misses += 1,
-        }
-        if k == args.ticks {
+            Ok((last, protocol.after_wait(fresh, published, received)))
+        })?;
+        if last {
             break;
         }
-        plant.step(&torque);
     }
     let result = PeerResult {
         ticks: args.ticks + 1,

@@ -2,9 +2,10 @@
 //! in the tick order of docs/design.md, Processes, with no IPC. It is the reference the multi-process lockstep
 //! run must reproduce bit for bit, and the tool for parameter studies and the paper's figures.
 //!
-//! The loop is written once, in [`run_loop`], which hands every sample to a sink in the order
-//! the monitor of the process set would receive them; [`simulate`] joins them into the
-//! records and the summary, [`write_run_log`] appends them to a run log (`run.log`), from
+//! The tick order is written once, in [`tick`] ([`Loop`], [`step_tick`]), which the benchmark's
+//! floor and its two-process loop run too. [`run_loop`] runs it over the scenario and hands
+//! every sample to a sink in the order the monitor of the process set would receive them;
+//! [`simulate`] joins them into the records and the summary, [`write_run_log`] appends them to a run log (`run.log`), from
 //! which `adrc-log`'s export writes the run directory's files as it does for the monitor.
 //!
 //! ```
@@ -16,16 +17,17 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod tick;
+
 use std::path::{Path, PathBuf};
 
 use adrc_common::config::{Config, ConfigError, Law};
 use adrc_common::sample::{Estimate, State, Torque};
-use adrc_controller::Controller;
 use adrc_monitor::record::TickRecord;
 use adrc_monitor::summary::{Summary, SummaryBuilder};
-use adrc_observer::Observer;
-use adrc_plant::Plant;
 use adrc_runlog::{Kind, Record, RunLogError, RunLogWriter};
+
+pub use tick::{step_tick, Loop, Part};
 
 /// The outcome of an in-process run.
 #[derive(Debug, Clone)]
@@ -54,9 +56,9 @@ pub enum LoopSample {
 /// monitor receives them: per tick k, `State(k)`, `Torque(k)`, then (unless k is the last
 /// tick) `Estimate(k+1)`, then [`LoopSample::DrainEnd`].
 ///
-/// Per tick k (docs/design.md, Processes): the controller turns State(k) and Estimate(k) into Torque(k); the
-/// observer turns Torque(k) into Estimate(k+1); the plant applies Torque(k) over
-/// [t_k, t_k + h]. The last tick is recorded but not integrated past.
+/// Per tick k, [`Loop::tick`] (docs/design.md, Processes): the controller turns State(k) and
+/// Estimate(k) into Torque(k); the observer turns Torque(k) into Estimate(k+1); the plant
+/// applies Torque(k) over [t_k, t_k + h]. The last tick is recorded but not integrated past.
 ///
 /// # Errors
 /// An invalid `config` ([`ConfigError`]), or the first error of `sink`, which ends the run.
@@ -65,24 +67,18 @@ pub fn run_loop<E: From<ConfigError>>(
     law: Law,
     mut sink: impl FnMut(&LoopSample) -> Result<(), E>,
 ) -> Result<(), E> {
-    let mut plant = Plant::new(config)?;
-    let mut controller = Controller::new(config, law)?;
-    let mut observer = Observer::new(config)?;
-    let last_tick = config.scenario.horizon_ticks();
-    let mut estimate: Option<Estimate> = None;
+    let mut tick_loop = Loop::new(config, law)?;
     loop {
-        let state = plant.state();
-        let torque = controller.on_state(&state, estimate.as_ref());
-        sink(&LoopSample::State(state))?;
-        sink(&LoopSample::Torque(torque))?;
-        if state.header.tick == last_tick {
-            return sink(&LoopSample::DrainEnd);
-        }
-        let next = observer.on_torque(&torque);
-        sink(&LoopSample::Estimate(next))?;
+        let last = tick_loop.tick_with(|part| match part {
+            Part::State(s) => sink(&LoopSample::State(*s)),
+            Part::Torque(t) => sink(&LoopSample::Torque(*t)),
+            Part::Estimate(e) => sink(&LoopSample::Estimate(*e)),
+            Part::Step => Ok(()),
+        })?;
         sink(&LoopSample::DrainEnd)?;
-        estimate = Some(next);
-        plant.step(&torque.torque());
+        if last {
+            return Ok(());
+        }
     }
 }
 
@@ -180,4 +176,89 @@ pub fn write_run_log(config: &Config, law: Law, path: &Path) -> Result<LogWritte
         .and_then(|f| f.set_len(bytes))
         .map_err(trim)?;
     Ok(LogWritten { records, bytes })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use adrc_controller::Controller;
+    use adrc_observer::Observer;
+    use adrc_plant::Plant;
+
+    /// The tick order written out, call by call, as `sim` ran it before [`Loop`]: the
+    /// samples of `ticks` ticks (the run's last tick not among them).
+    fn written_out(config: &Config, law: Law, ticks: u64) -> Vec<LoopSample> {
+        let mut plant = Plant::new(config).unwrap();
+        let mut controller = Controller::new(config, law).unwrap();
+        let mut observer = Observer::new(config).unwrap();
+        let mut estimate: Option<Estimate> = None;
+        let mut samples = Vec::new();
+        for _ in 0..ticks {
+            let state = plant.state();
+            let torque = controller.on_state(&state, estimate.as_ref());
+            let next = observer.on_torque(&torque);
+            samples.extend([
+                LoopSample::State(state),
+                LoopSample::Torque(torque),
+                LoopSample::Estimate(next),
+                LoopSample::DrainEnd,
+            ]);
+            estimate = Some(next);
+            plant.step(&torque.torque());
+        }
+        samples
+    }
+
+    #[test]
+    fn the_shared_tick_order_is_the_simulations_trajectory() {
+        // Through the first pulse of the disturbance (t = 0.5 s) and the ESO's warm-up.
+        let mut config = Config::default();
+        config.scenario.horizon_s = 0.6;
+        let ticks = config.scenario.horizon_ticks();
+        for law in [Law::Adrc, Law::QuaternionPd] {
+            let reference = written_out(&config, law, ticks);
+
+            // The loop itself, without a hook: the same plant trajectory.
+            let mut tick_loop = Loop::new(&config, law).unwrap();
+            for k in 0..ticks {
+                let LoopSample::State(s) = reference[4 * k as usize] else {
+                    unreachable!()
+                };
+                assert_eq!(tick_loop.plant().state(), s, "{law:?} tick {k}");
+                assert!(!tick_loop.tick());
+            }
+            assert!(tick_loop.tick());
+            assert_eq!(tick_loop.plant().tick(), ticks);
+
+            let mut from_sim = Vec::new();
+            run_loop(&config, law, |s| {
+                from_sim.push(*s);
+                Ok::<(), ConfigError>(())
+            })
+            .unwrap();
+            assert_eq!(from_sim[..reference.len()], reference[..], "{law:?}");
+            // The last tick: its State and Torque and a drain mark, no estimate.
+            let tail = &from_sim[reference.len()..];
+            assert!(
+                matches!(
+                    tail,
+                    [
+                        LoopSample::State(s),
+                        LoopSample::Torque(t),
+                        LoopSample::DrainEnd
+                    ] if s.header.tick == ticks && t.header.tick == ticks
+                ),
+                "{law:?}: {tail:?}"
+            );
+
+            let run = simulate(&config, law).unwrap();
+            assert_eq!(run.records.len() as u64, ticks + 1);
+            for (record, pair) in run.records.iter().zip(from_sim.chunks(4)) {
+                let (LoopSample::State(s), LoopSample::Torque(t)) = (&pair[0], &pair[1]) else {
+                    panic!("{pair:?}");
+                };
+                assert_eq!(*record, TickRecord::new(&config, s, t));
+            }
+        }
+    }
 }
