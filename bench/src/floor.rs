@@ -1,5 +1,5 @@
 //! The floor: one tick's computation in-process, no IPC — `Plant::state`,
-//! `Controller::on_state`, `Observer::on_torque`, `Plant::step`: [`tick::Loop`], the tick order
+//! `Controller::on_state`, `Observer::on_torque`, `Plant::step`: [`adrc_sim::tick::Loop`], the tick order
 //! `adrc_sim::simulate` runs (docs/design.md, Processes).
 //!
 //! Ticks are timed in batches (one clock read per batch, so the clock's own cost is spread
@@ -15,14 +15,7 @@ use adrc_ipc::clock::monotonic_ns;
 use adrc_monitor::latency::LatencyHistogram;
 use anyhow::Result;
 
-use tick::Loop;
-
-// The loop's tick order, `adrc_sim::tick`: the same source file, compiled into this crate
-// (which does not depend on `adrc-sim`); the two-process loop's plant side (`crate::peer`)
-// runs its `step_tick` too.
-#[path = "../../sim/src/tick.rs"]
-#[allow(dead_code)]
-pub mod tick;
+use adrc_sim::tick::Loop;
 
 /// Ticks per timed batch.
 pub const BATCH: u64 = 100;

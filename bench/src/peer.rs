@@ -27,7 +27,7 @@ use adrc_plant::Plant;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 
-use crate::floor::tick::step_tick;
+use adrc_sim::tick::step_tick;
 use crate::transport::{Endpoint, Iceoryx, Uds};
 use crate::{TransportArg, WaitArg};
 
