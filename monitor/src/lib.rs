@@ -1,11 +1,14 @@
-//! The monitor's library: what the `monitor` binary records and checks, independent of IPC.
-//! The binary drains the State, Torque and Estimate queues (never waking per sample), appends
-//! every sample to the run log, keeps the live bookkeeping (status line, torque bounds, faults),
-//! publishes its progress (lockstep flow control), hands its fault record to a monitor that
-//! continues the run and, at the end, runs `adrc-log export`, which writes `ticks.csv`,
-//! `timing.csv`, the histograms, `summary.json` and the figures from the log (the log's format
-//! is `adrc-runlog`'s).
+//! The monitor's library: what the `monitor` binary records and checks, and the recording
+//! session that is the binary's body. The session ([`session`]) drains the State, Torque and
+//! Estimate queues (never waking per sample), appends every sample to the run log, keeps the
+//! live bookkeeping (status line, torque bounds, faults), publishes its progress (lockstep flow
+//! control), hands its fault record to a monitor that continues the run and, at the end, runs
+//! `adrc-log export`, which writes `ticks.csv`, `timing.csv`, the histograms, `summary.json` and
+//! the figures from the log (the log's format is `adrc-runlog`'s). Only [`session`] touches
+//! IPC; everything else, the session's own decisions included, is tested without it.
 //!
+//! * [`session`]: the drain loop and its end (IPC, files, clocks), with its pure decisions in
+//!   [`session::decide`] and [`session::resume`];
 //! * [`capture`]: the hot path, every drained sample raw into the run log (`run.log`);
 //! * [`recorder`]: [`recorder::Recorder`], the tick gates, one row per tick, the summary;
 //! * [`record`]: [`record::TickRecord`], a tick's signals, one row of `ticks.csv`;
@@ -36,6 +39,7 @@ pub mod latency;
 pub mod output;
 pub mod record;
 pub mod recorder;
+pub mod session;
 pub mod status;
 pub mod summary;
 pub mod timing;
