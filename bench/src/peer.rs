@@ -24,10 +24,10 @@ use adrc_monitor::summary::LatencyNs;
 use adrc_plant::protocol::{TickProtocol, TickTiming};
 use adrc_plant::schedule::Slot;
 use adrc_plant::Plant;
+use adrc_sim::tick::step_tick;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 
-use adrc_sim::tick::step_tick;
 use crate::transport::{Endpoint, Iceoryx, Uds};
 use crate::{TransportArg, WaitArg};
 
