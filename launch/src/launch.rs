@@ -24,6 +24,12 @@ use crate::supervisor::{Event, Ready, Supervisor, POLL};
 /// How long a process may take to bring its node up before the next one starts anyway (the
 /// plant then decides, after its `startup_timeout_s`, whether it can run without it).
 const READY_TIMEOUT: Duration = Duration::from_secs(20);
+/// Pause before the plant starts, once the others' nodes are up. A live node is not yet a
+/// connected port: the controller creates its Torque publisher after its node and its State
+/// subscriber, and the plant starts tick 0 as soon as every State subscriber is there, so
+/// without the pause the first ~15 Torques can miss the plant (seen as a controller lost at
+/// tick 0 in the fault suite). The old launcher slept the same 0.2 s.
+const SETTLE_BEFORE_PLANT: Duration = Duration::from_millis(200);
 /// How long the monitor may take, after the plant's end, to write its outputs.
 const MONITOR_GRACE: Duration = Duration::from_secs(60);
 /// The same after a plant that failed: no last tick will come.
@@ -238,6 +244,10 @@ fn supervise(
     };
     for spec in specs {
         check_signal()?;
+        if spec.role == Some(Role::Plant) {
+            std::thread::sleep(SETTLE_BEFORE_PLANT);
+            check_signal()?;
+        }
         sup.start(spec.clone())?;
         if spec.role != Some(Role::Plant) {
             let (ready, _) = sup.wait_ready(&spec.name, READY_TIMEOUT)?;
