@@ -380,6 +380,18 @@ pub fn run_set(
             extra.insert(key.to_string(), v.clone());
         }
     }
+    // Every tick, misses and slips included (the loop latency covers successful ticks only),
+    // and where the successful ticks' percentile curve ends.
+    if let Some(e) = summary.get("end_to_end_ns") {
+        extra.insert("end_to_end_ns".to_string(), e.clone());
+    }
+    if ticks > 0 {
+        let misses = u("deadline_misses").unwrap_or(0);
+        extra.insert(
+            "miss_rate".to_string(),
+            Value::from(misses as f64 / ticks as f64),
+        );
+    }
     if let Some(t) = summary.get("timing_ns") {
         for key in [
             "tick_lateness",

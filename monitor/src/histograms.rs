@@ -1,11 +1,12 @@
 //! The monitor's latency histograms, [`Histograms`]: one per measured interval, each with the
 //! name of the `.hgrm` file it goes to.
 
+use crate::end_to_end::EndToEnd;
 use crate::latency::LatencyHistogram;
 use crate::timing::TimingRow;
 
 /// The monitor's latency histograms, ns.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct Histograms {
     /// Loop latency: `State(k)` published → `Torque(k)` received by the plant.
     pub loop_latency: LatencyHistogram,
@@ -21,9 +22,26 @@ pub struct Histograms {
     pub estimate_age: LatencyHistogram,
     /// How late the plant woke for its ticks.
     pub tick_lateness: LatencyHistogram,
+    /// Every tick from its due time to its Torque's arrival, misses and slips included.
+    pub end_to_end: EndToEnd,
 }
 
 impl Histograms {
+    /// Empty histograms for a plant of period `period_s` and deadline `deadline_fraction`·h.
+    #[must_use]
+    pub fn new(period_s: f64, deadline_fraction: f64) -> Histograms {
+        Histograms {
+            loop_latency: LatencyHistogram::new(),
+            state_hop: LatencyHistogram::new(),
+            torque_hop: LatencyHistogram::new(),
+            controller_compute: LatencyHistogram::new(),
+            observer_compute: LatencyHistogram::new(),
+            estimate_age: LatencyHistogram::new(),
+            tick_lateness: LatencyHistogram::new(),
+            end_to_end: EndToEnd::new(period_s, deadline_fraction),
+        }
+    }
+
     /// Records the timings of one row of `timing.csv`. (The loop latency is not among them:
     /// it is recorded from the State that carries it, `State(k+1)`.)
     pub fn record_row(&mut self, t: &TimingRow) {
@@ -42,7 +60,7 @@ impl Histograms {
 
     /// Each histogram with the name of its file in a run directory.
     #[must_use]
-    pub fn files(&self) -> [(&'static str, &LatencyHistogram); 7] {
+    pub fn files(&self) -> [(&'static str, &LatencyHistogram); 8] {
         [
             ("loop_latency.hgrm", &self.loop_latency),
             ("state_hop.hgrm", &self.state_hop),
@@ -51,6 +69,7 @@ impl Histograms {
             ("observer_compute.hgrm", &self.observer_compute),
             ("estimate_age.hgrm", &self.estimate_age),
             ("tick_lateness.hgrm", &self.tick_lateness),
+            ("end_to_end.hgrm", self.end_to_end.histogram()),
         ]
     }
 }

@@ -31,6 +31,7 @@
 #![deny(missing_docs)]
 
 pub mod capture;
+pub mod end_to_end;
 pub mod faults;
 pub mod handover;
 pub mod histograms;

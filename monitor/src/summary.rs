@@ -96,6 +96,11 @@ pub struct Summary {
     /// Percentiles of the other timing histograms.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub timing_ns: Option<TimingNs>,
+    /// Every tick from its due time to its Torque's arrival, misses at their late arrival (at
+    /// least the deadline), periods swallowed by a schedule slip back-filled
+    /// ([`crate::end_to_end`]).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub end_to_end_ns: Option<crate::end_to_end::EndToEndNs>,
     /// Losses and recoveries of each process, and the run's fault counters.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub faults: Option<Faults>,
@@ -311,6 +316,7 @@ impl SummaryBuilder {
             tick_rate_hz: None,
             rejected_by: None,
             timing_ns: None,
+            end_to_end_ns: None,
             faults: None,
         }
     }
@@ -379,6 +385,7 @@ mod tests {
             "tick_rate_hz",
             "rejected_by",
             "timing_ns",
+            "end_to_end_ns",
             "faults",
         ] {
             assert!(v.get(key).is_none(), "unexpected {key}");

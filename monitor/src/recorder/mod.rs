@@ -25,6 +25,7 @@ use adrc_common::flags;
 use adrc_common::gate::{Rejection, TickGate, Verdict};
 use adrc_common::sample::{Estimate, State, Torque};
 
+use crate::end_to_end::Arrival;
 use crate::faults::{FaultDetector, FaultEvent, RowObs, RunCounters};
 use crate::handover::{self, Handover};
 use crate::histograms::Histograms;
@@ -148,7 +149,7 @@ impl Recorder {
             join_window: DEFAULT_JOIN_WINDOW_TICKS,
             summary: SummaryBuilder::new(config, config.controller.law),
             law_known: false,
-            hist: Histograms::default(),
+            hist: Histograms::new(config.scenario.period_s, config.runtime.deadline_fraction),
             state_gate: TickGate::new(),
             torque_gate: TickGate::new(),
             estimate_gate: TickGate::new(),
@@ -476,6 +477,7 @@ impl Recorder {
             estimate_age: h.estimate_age.percentiles(),
             tick_lateness: h.tick_lateness.percentiles(),
         });
+        s.end_to_end_ns = h.end_to_end.summary();
         s.faults = Some(self.faults.faults(RunCounters {
             deadline_misses: s.deadline_misses,
             failsafe_ticks: s.failsafe_ticks,
@@ -533,11 +535,13 @@ impl Recorder {
             return;
         };
         let (epoch, k) = (s.header.epoch, s.header.tick);
-        let loop_latency_ns = self
+        // State(k+1) reports how Torque(k) reached the plant: its loop latency, or 0 for a miss.
+        let next = self
             .pending
             .front()
-            .filter(|n| Some(n.header.tick) == k.checked_add(1) && n.prev_loop_latency_ns > 0)
+            .filter(|n| Some(n.header.tick) == k.checked_add(1))
             .map(|n| n.prev_loop_latency_ns);
+        let loop_latency_ns = next.filter(|&l| l > 0);
         let plant_receive_ns = loop_latency_ns.map(|l| s.header.publish_ns.saturating_add(l));
         let mut timing = TimingRow {
             tick: k,
@@ -574,6 +578,21 @@ impl Recorder {
         };
         self.summary.check_applied_torque(&s.applied_torque_nm);
         self.hist.record_row(&timing);
+        if let Some(l) = next {
+            let arrival = if l > 0 {
+                Arrival::InTime { loop_latency_ns: l }
+            } else {
+                Arrival::Missed {
+                    late_publish_ns: torque
+                        .as_ref()
+                        .map(|t| t.header.publish_ns.saturating_sub(s.header.publish_ns)),
+                }
+            };
+            let slipped = s.header.flags & flags::SCHEDULE_SLIPPED != 0;
+            self.hist
+                .end_to_end
+                .record(s.tick_lateness_ns, arrival, slipped);
+        }
         // Torques older than this row can no longer join one.
         while let Some(entry) = self.torques.first_entry() {
             if *entry.key() < (epoch, k) {

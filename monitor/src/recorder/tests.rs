@@ -582,3 +582,56 @@ fn a_plant_restart_is_a_plant_episode() {
     assert_eq!((e.lost_tick, e.recovered_tick), (10, Some(0)));
     assert!(f.controller.episodes.is_empty() && f.observer.episodes.is_empty());
 }
+
+/// Issue 11: every tick counts. A missed tick (State(k+1) reports latency 0) counts at its
+/// Torque's late publication or at least the deadline, and a slipped tick back-fills the periods
+/// it swallowed; the loop latency leaves both out.
+#[test]
+fn the_end_to_end_figure_counts_misses_and_slips() {
+    let c = Config::default(); // 1 kHz, deadline 0.5 h = 500 µs
+    let mut r = Recorder::new(&c);
+    for k in 0..6 {
+        let mut s = state(EPOCH, k);
+        match k {
+            // Tick 1's Torque missed: State(2) reports 0; Torque(1) came 700 µs late.
+            2 => s.prev_loop_latency_ns = 0,
+            // Tick 3's Torque never came at all: State(4) reports 0.
+            4 => s.prev_loop_latency_ns = 0,
+            _ => {}
+        }
+        if k == 5 {
+            // Tick 5 started 2.3 ms late on a schedule slip.
+            s.header.flags |= flags::SCHEDULE_SLIPPED;
+            s.tick_lateness_ns = 2_300_000;
+        }
+        r.on_state(s);
+        if k != 3 {
+            let mut t = torque(EPOCH, k);
+            if k == 1 {
+                t.header.publish_ns = s.header.publish_ns + 700_000;
+            }
+            r.on_torque(t);
+        }
+        r.poll();
+    }
+    let mut last = state(EPOCH, 6);
+    last.header.flags |= flags::END_OF_RUN;
+    r.on_state(last);
+    r.on_torque(torque(EPOCH, 6));
+    r.poll();
+    r.finish();
+    let e = r.summary().end_to_end_ns.expect("a realtime figure");
+    // Ticks 0-5 have a successor reporting them; tick 6 has none.
+    assert_eq!((e.ticks, e.misses), (6, 2));
+    // Tick 5: 2.3 ms + 10.005 µs; back-filled: 1.31 ms (v − h); 0.31 ms < h ends it.
+    assert_eq!(e.backfilled, 1);
+    assert_eq!(r.histograms().end_to_end.histogram().count(), 7);
+    // By hand, sorted: ticks 0, 2, 4 at 500 ns lateness + ~10 µs (10.5 µs), tick 3 at 500 ns +
+    // the 500 µs deadline (never came), tick 1 at 500 ns + 700 µs, 1.31 ms and 2.31 ms: the
+    // median (rank 4 of 7) is tick 3's 500.5 µs.
+    assert!(close(e.latency.max, 2_310_005), "{e:?}");
+    assert!(close(e.latency.p50, 500_500), "{e:?}");
+    // The loop latency of the successful ticks never sees more than ~10 µs.
+    let loop_max = r.summary().latency_ns.unwrap().max;
+    assert!(loop_max < 20_000, "{loop_max}");
+}
