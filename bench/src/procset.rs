@@ -318,8 +318,12 @@ pub fn run_set(
     };
     let mut guard = RunGuard::new(prefix, dir)?;
     for spec in ProcessSet::default().specs(&bins.dir, &run, RestartPolicy::default()) {
-        // The plant is not waited for: its start is the run's.
+        // The plant is not waited for: its start is the run's; it starts after the launcher's
+        // settle (a live node is not yet a connected port).
         let wait = spec.role != Some(Role::Plant);
+        if !wait {
+            std::thread::sleep(adrc_launch::launch::SETTLE_BEFORE_PLANT);
+        }
         guard.start(spec, wait)?;
     }
     // CPU and context switches count from the plant's start: the others' start-up is left out.

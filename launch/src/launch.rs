@@ -28,8 +28,10 @@ const READY_TIMEOUT: Duration = Duration::from_secs(20);
 /// connected port: the controller creates its Torque publisher after its node and its State
 /// subscriber, and the plant starts tick 0 as soon as every State subscriber is there, so
 /// without the pause the first ~15 Torques can miss the plant (seen as a controller lost at
-/// tick 0 in the fault suite). The old launcher slept the same 0.2 s.
-const SETTLE_BEFORE_PLANT: Duration = Duration::from_millis(200);
+/// tick 0 in the fault suite), or the observer's Torque subscriber is not there for Torque(0)
+/// and it stays cold for its 40-tick warm-up (41 degraded ticks in the system tests). The old
+/// launcher slept the same 0.2 s; the benchmark and the system tests use this constant too.
+pub const SETTLE_BEFORE_PLANT: Duration = Duration::from_millis(200);
 /// How long the monitor may take, after the plant's end, to write its outputs.
 const MONITOR_GRACE: Duration = Duration::from_secs(60);
 /// The same after a plant that failed: no last tick will come.

@@ -687,6 +687,8 @@ pub fn start_peers(run: &mut Run, config: &Path, mode: Mode, law: Law, out: &Pat
         run.spawn(&spec.name, &bin(&spec.name), spec.args);
         run.wait_alive(&spec.name, &spec.name, STARTUP);
     }
+    // A live node is not yet a connected port: the launcher's settle before the plant.
+    std::thread::sleep(adrc_launch::launch::SETTLE_BEFORE_PLANT);
     // The leftover check at the end of the test is only meaningful if it sees live files.
     let live = leftover_files(&run.prefix);
     let in_shm = live.iter().any(|p| p.starts_with("/dev/shm"));
