@@ -114,10 +114,11 @@ impl Entry {
             .latency_ns
             .map_or("no latency samples".to_string(), |l| {
                 format!(
-                    "p50={} p99={} p99.9={} max={}",
+                    "p50={} p99={} p99.9={} p99.99={} max={}",
                     us(l.p50),
                     us(l.p99),
                     us(l.p999),
+                    us(l.p9999),
                     us(l.max)
                 )
             });
@@ -191,22 +192,23 @@ fn cs_per_tick(e: &Entry) -> String {
 fn lat_cells(e: &Entry) -> String {
     match e.latency_ns {
         Some(l) => format!(
-            "{} | {} | {} | {}",
+            "{} | {} | {} | {} | {}",
             cell_us(l.p50),
             cell_us(l.p99),
             cell_us(l.p999),
+            cell_us(l.p9999),
             cell_us(l.max)
         ),
-        None => "- | - | - | -".to_string(),
+        None => "- | - | - | - | -".to_string(),
     }
 }
 
 fn table(out: &mut String, entries: &[&Entry]) {
     out.push_str(
-        "| configuration | wait | pinning | rate | ticks | p50 µs | p99 µs | p99.9 µs | max µs \
-         | misses | ticks/s | CPU % total (P/C/O/M) | ctx sw/tick |\n",
+        "| configuration | wait | pinning | rate | ticks | p50 µs | p99 µs | p99.9 µs | p99.99 µs \
+         | max µs | misses | ticks/s | CPU % total (P/C/O/M) | ctx sw/tick |\n",
     );
-    out.push_str("|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    out.push_str("|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     for e in entries {
         let note = e
             .note
@@ -456,6 +458,7 @@ mod tests {
                 p50: p99 / 2,
                 p99,
                 p999: p99 * 2,
+                p9999: p99 * 3,
                 max: p99 * 10,
             }),
             tick_rate_hz: 1000.0,

@@ -50,6 +50,7 @@ impl LatencyHistogram {
             p50: self.hist.value_at_quantile(0.5),
             p99: self.hist.value_at_quantile(0.99),
             p999: self.hist.value_at_quantile(0.999),
+            p9999: self.hist.value_at_quantile(0.9999),
             max: self.hist.max(),
         })
     }
@@ -128,6 +129,7 @@ mod tests {
         assert!(close(p.p50, 5_000_000), "{p:?}");
         assert!(close(p.p99, 9_900_000), "{p:?}");
         assert!(close(p.p999, 9_990_000), "{p:?}");
+        assert!(close(p.p9999, 9_999_000), "{p:?}");
         assert!(close(p.max, 10_000_000), "{p:?}");
         assert!(LatencyHistogram::new().percentiles().is_none());
     }

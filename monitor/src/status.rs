@@ -15,10 +15,11 @@ fn us(ns: u64) -> String {
 fn percentiles(l: Option<LatencyNs>) -> String {
     l.map_or("-".to_string(), |l| {
         format!(
-            "p50 {} p99 {} p99.9 {} max {}",
+            "p50 {} p99 {} p99.9 {} p99.99 {} max {}",
             us(l.p50),
             us(l.p99),
             us(l.p999),
+            us(l.p9999),
             us(l.max)
         )
     })
@@ -131,6 +132,15 @@ pub fn report(s: &Summary) -> String {
         opt(s.applied_torque_violations)
     );
     out += &format!("  loop latency    {}\n", percentiles(s.latency_ns));
+    if let Some(e) = s.end_to_end_ns {
+        // Due time → Torque at the plant, every tick: what the vehicle feels.
+        out += &format!(
+            "  end to end      {} ({} ticks, {:.3} % missed)\n",
+            percentiles(Some(e.latency)),
+            e.ticks + e.backfilled,
+            100.0 * e.miss_rate
+        );
+    }
     out += &format!(
         "  deadline misses {}, failsafe ticks {}, degraded ticks {}, without torque {}, \
          lost {}, rejected {}, plant restarts {}, schedule slips {}\n",
@@ -268,7 +278,9 @@ mod tests {
             "{text}"
         );
         assert!(
-            text.contains("  loop latency    p50 10.0us p99 10.0us p99.9 10.0us max 10.0us"),
+            text.contains(
+                "  loop latency    p50 10.0us p99 10.0us p99.9 10.0us p99.99 10.0us max 10.0us"
+            ),
             "{text}"
         );
         assert!(text.contains("tick rate       1000 /s"), "{text}");

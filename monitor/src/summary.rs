@@ -18,6 +18,10 @@ pub struct LatencyNs {
     pub p99: u64,
     /// 99.9th percentile.
     pub p999: u64,
+    /// 99.99th percentile: from a 10 s run at 1 kHz, the tenth-worst tick; absent (0) in
+    /// files written before it was added.
+    #[serde(default)]
+    pub p9999: u64,
     /// Maximum.
     pub max: u64,
 }

@@ -465,25 +465,31 @@ fn check_entry(e: &Value, out: &Path, ncpus: f64, clk_tck: f64) {
 
     // Percentiles: ordered, and those of the histogram file.
     let l = &e["latency_ns"];
-    let p: Vec<(f64, f64)> = [("p50", 0.5), ("p99", 0.99), ("p999", 0.999), ("max", 1.0)]
-        .iter()
-        .map(|&(k, q)| {
-            let v = l
-                .get(k)
-                .and_then(Value::as_f64)
-                .unwrap_or_else(|| panic!("{name}: no latency_ns.{k}: {l}"));
-            (v, q)
-        })
-        .collect();
+    let p: Vec<(f64, f64)> = [
+        ("p50", 0.5),
+        ("p99", 0.99),
+        ("p999", 0.999),
+        ("p9999", 0.9999),
+        ("max", 1.0),
+    ]
+    .iter()
+    .map(|&(k, q)| {
+        let v = l
+            .get(k)
+            .and_then(Value::as_f64)
+            .unwrap_or_else(|| panic!("{name}: no latency_ns.{k}: {l}"));
+        (v, q)
+    })
+    .collect();
     assert!(p[0].0 > 0.0, "{name}: p50 not positive: {l}");
     assert!(
         p.windows(2).all(|w| w[0].0 <= w[1].0),
         "{name}: percentiles out of order: {l}"
     );
     assert!(
-        (h.max_us - p[3].0 / 1e3).abs() <= 1e-3,
+        (h.max_us - p[4].0 / 1e3).abs() <= 1e-3,
         "{name}: max {} ns, the histogram's {} µs",
-        p[3].0,
+        p[4].0,
         h.max_us
     );
     // v is the q-quantile of N samples: fewer than q·N lie below it, at least q·N at or below
