@@ -69,16 +69,12 @@ impl Drop for GuardHandle {
 /// A process of the run still there: it exists, is no zombie, and its command line names the
 /// prefix (a reused pid is someone else's).
 fn still_ours(pid: libc::pid_t, prefix: &str) -> bool {
-    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+    if matches!(crate::child::proc_state(pid), None | Some('Z')) {
         return false;
-    };
-    let zombie = stat
-        .rfind(')')
-        .and_then(|i| stat[i + 1..].split_whitespace().next())
-        == Some("Z");
+    }
     let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
     let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
-    !zombie && cmdline.split(' ').any(|arg| arg == prefix)
+    cmdline.split(' ').any(|arg| arg == prefix)
 }
 
 /// The guardian's body (`adrc-launch --guard`): waits for the launcher's `done` or its death.
