@@ -321,6 +321,10 @@ pub enum WaitStrategy {
     Yield,
     /// Spin for `spin_budget_us`, then block.
     Hybrid,
+    /// Realtime: sleep (`clock_nanosleep`, absolute time) until shortly before the input is
+    /// due on the plant's schedule, then poll as `yield` does; the margin adapts to how late
+    /// the wake-ups are (docs/design.md, Waiting and pinning). Lockstep: as `yield`.
+    Scheduled,
 }
 
 impl WaitStrategy {

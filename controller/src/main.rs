@@ -5,12 +5,13 @@
 
 use std::process::ExitCode;
 
-use adrc_common::config::Law;
+use adrc_common::config::{Law, WaitStrategy};
 use adrc_common::sample::{Estimate, State, Torque};
 use adrc_controller::protocol::{Decision, TickProtocol, ESTIMATES_KEPT, TORQUE_SUBSCRIBERS};
 use adrc_controller::Controller;
 use adrc_ipc::channel::idle_aware;
 use adrc_ipc::clock::monotonic_ns;
+use adrc_ipc::pace::Pacer;
 use adrc_ipc::service::Stream;
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
@@ -46,17 +47,25 @@ fn run(args: &Args) -> Result<()> {
     let mut protocol = TickProtocol::new(&config, law);
     let (wait, budget_ns) = (rt.controller.wait, rt.controller.spin_budget_us * 1000);
     let stop = || node.termination_requested();
+    let mut pacer = Pacer::for_process(&config, &rt.controller);
 
     let mut last_input_ns = monotonic_ns();
     while !stop() {
         // Spinning while the plant is gone would burn a core for nothing: back off when idle.
         let strategy = idle_aware(wait, last_input_ns);
+        if let (WaitStrategy::Scheduled, Some(pacer)) = (strategy, pacer.as_mut()) {
+            pacer.sleep();
+        }
         let deadline = monotonic_ns() + SLICE_NS;
         let Some(state) = states.recv_until(strategy, budget_ns, deadline, Some)? else {
             continue;
         };
         last_input_ns = monotonic_ns();
         let mut decision = protocol.on_state(state, last_input_ns);
+        if let (false, Some(pacer)) = (matches!(decision, Decision::Reject(_)), pacer.as_mut()) {
+            let h = &state.header;
+            pacer.arrived(h.epoch, h.tick, h.publish_ns, last_input_ns);
+        }
         if decision == Decision::WaitForSubscribers {
             let deadline = protocol.subscriber_deadline_ns(monotonic_ns());
             match torques.wait_for_subscribers(TORQUE_SUBSCRIBERS, deadline, stop) {
@@ -84,6 +93,9 @@ fn run(args: &Args) -> Result<()> {
         };
         let torque = controller.on_state(state, estimate);
         torques.send(&protocol.stamp(torque, compute_start_ns, monotonic_ns()))?;
+    }
+    if let Some(pacer) = &pacer {
+        eprintln!("controller: {}", pacer.report());
     }
     Ok(())
 }

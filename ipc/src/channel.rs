@@ -225,7 +225,8 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
             };
             match strategy {
                 WaitStrategy::Spin => std::hint::spin_loop(),
-                WaitStrategy::Yield => yield_now(),
+                // A scheduled wait has slept already (adrc_ipc::pace): it polls from here.
+                WaitStrategy::Yield | WaitStrategy::Scheduled => yield_now(),
                 WaitStrategy::Block | WaitStrategy::Hybrid => {
                     self.block((deadline_ns - now).min(MAX_BLOCK_NS))?
                 }

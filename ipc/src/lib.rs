@@ -7,12 +7,15 @@
 //!   definition of every service's options, shared by all roles;
 //! * [`channel`]: [`channel::Outbox`] / [`channel::Inbox`], a sample stream with the wait
 //!   strategies of docs/design.md, Waiting and pinning, every wait bounded;
+//! * [`pace`]: the `scheduled` strategy's sleep before an input is due, its due-time
+//!   prediction and adaptive margin;
 //! * [`shell`]: what every process binary shares: the common command-line options, config
 //!   loading, the error-to-exit-code edge.
 #![deny(missing_docs)]
 
 pub mod channel;
 pub mod clock;
+pub mod pace;
 pub mod sched;
 pub mod service;
 pub mod shell;

@@ -1,7 +1,12 @@
 //! Process scheduling: CPU pinning, SCHED_FIFO, memory locking. The OS may refuse each of them
 //! (no CAP_SYS_NICE in a container, fewer cores than configured); that is a warning, not a crash.
 
-use adrc_common::config::ProcessConfig;
+use adrc_common::config::{ProcessConfig, WaitStrategy};
+
+/// Timer slack of a process that waits `scheduled`, ns. Linux lets a SCHED_OTHER sleep end up
+/// to 50 µs late by default (`PR_SET_TIMERSLACK`, to batch wake-ups); a scheduled wait's margin
+/// would have to cover that on every tick.
+const SCHEDULED_TIMER_SLACK_NS: libc::c_ulong = 1_000;
 
 /// Applies `config` to the calling process (its main thread); returns one warning per refusal.
 #[must_use]
@@ -30,6 +35,17 @@ pub fn apply(config: &ProcessConfig) -> Vec<String> {
         if rc != 0 {
             warnings.push(format!(
                 "SCHED_FIFO priority {priority} refused ({}); running SCHED_OTHER",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    if config.wait == WaitStrategy::Scheduled {
+        // SAFETY: prctl(PR_SET_TIMERSLACK) takes one integer argument and changes only the
+        // calling thread's (here the main thread's, inherited by later threads) timer slack.
+        let rc = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, SCHEDULED_TIMER_SLACK_NS) };
+        if rc != 0 {
+            warnings.push(format!(
+                "cannot lower the timer slack ({}); scheduled waits may wake up to 50 µs late",
                 std::io::Error::last_os_error()
             ));
         }

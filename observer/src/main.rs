@@ -2,10 +2,12 @@
 
 use std::process::ExitCode;
 
+use adrc_common::config::WaitStrategy;
 use adrc_common::gate::{TickGate, Verdict};
 use adrc_common::sample::{Estimate, Torque};
 use adrc_ipc::channel::idle_aware;
 use adrc_ipc::clock::monotonic_ns;
+use adrc_ipc::pace::Pacer;
 use adrc_ipc::service::Stream;
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
@@ -45,11 +47,15 @@ fn run(args: &Args) -> Result<()> {
     let mut observer = Observer::new(&config)?;
     let (wait, budget_ns) = (rt.observer.wait, rt.observer.spin_budget_us * 1000);
     let mut gate = TickGate::new();
+    let mut pacer = Pacer::for_process(&config, &rt.observer);
 
     let mut last_input_ns = monotonic_ns();
     while !node.termination_requested() {
         // Spinning while the plant is gone would burn a core for nothing: back off when idle.
         let strategy = idle_aware(wait, last_input_ns);
+        if let (WaitStrategy::Scheduled, Some(pacer)) = (strategy, pacer.as_mut()) {
+            pacer.sleep();
+        }
         let deadline = monotonic_ns() + SLICE_NS;
         let Some(torque) = torques.recv_until(strategy, budget_ns, deadline, Some)? else {
             continue;
@@ -63,11 +69,18 @@ fn run(args: &Args) -> Result<()> {
         {
             continue;
         }
+        if let Some(pacer) = pacer.as_mut() {
+            let h = &torque.header;
+            pacer.arrived(h.epoch, h.tick, h.publish_ns, received_ns);
+        }
         let mut estimate = observer.on_torque(&torque);
         estimate.header.rejected_samples = gate.rejected().total() as u32;
         estimate.header.publish_ns = monotonic_ns();
         estimate.compute_ns = estimate.header.publish_ns - received_ns;
         estimates.send(&estimate)?;
+    }
+    if let Some(pacer) = &pacer {
+        eprintln!("observer: {}", pacer.report());
     }
     Ok(())
 }

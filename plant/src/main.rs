@@ -7,8 +7,10 @@
 use std::process::ExitCode;
 use std::time::SystemTime;
 
+use adrc_common::config::WaitStrategy;
 use adrc_common::sample::{State, Torque};
 use adrc_ipc::clock::{monotonic_ns, sleep_then_spin_until_ns};
+use adrc_ipc::pace::{sleep_then_spin_adaptive, Margin};
 use adrc_ipc::service::{Progress, Stream};
 use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
 use adrc_ipc::{sched, LoopNode, Role};
@@ -54,6 +56,10 @@ fn run(args: &Args) -> Result<()> {
     let (wait, budget_ns) = (rt.plant.wait, rt.plant.spin_budget_us * 1000);
     let t0_ns = monotonic_ns() + protocol.period_ns();
     let mut schedule = Schedule::new(t0_ns, protocol.period_ns(), rt.catch_up_ticks);
+    // `scheduled`: the margin before each tick adapts to this machine's wake-ups instead of
+    // the fixed `spin_margin_us`.
+    let mut margin =
+        (rt.plant.wait == WaitStrategy::Scheduled).then(|| Margin::new(protocol.period_ns()));
     // Tick 0 on both clocks: the launcher times its faults from the wall-clock one (a shell
     // has no CLOCK_MONOTONIC), and a user reading the log sees when the run began.
     let banner = protocol.banner(t0_ns, SystemTime::now(), monotonic_ns());
@@ -79,7 +85,10 @@ fn run(args: &Args) -> Result<()> {
         } else {
             let k = protocol.tick();
             let slot = schedule.slot(k, monotonic_ns());
-            let woke_ns = sleep_then_spin_until_ns(slot.due_ns, rt.spin_margin_us * 1000);
+            let woke_ns = match margin.as_mut() {
+                Some(margin) => sleep_then_spin_adaptive(slot.due_ns, margin),
+                None => sleep_then_spin_until_ns(slot.due_ns, rt.spin_margin_us * 1000),
+            };
             if let Some(behind_ns) = slot.slipped_ns {
                 eprintln!("plant: warning: {}", schedule.slip_warning(k, behind_ns));
             }
@@ -90,6 +99,14 @@ fn run(args: &Args) -> Result<()> {
         state.header.publish_ns = monotonic_ns();
         states.send(&state)?;
         if protocol.is_last_tick() {
+            if let Some(margin) = margin {
+                eprintln!(
+                    "plant: scheduled wait: margin {:.1} µs at the end, {} wake-up(s) after the \
+                     tick was due",
+                    margin.ns() as f64 * 1e-3,
+                    margin.late_wakeups()
+                );
+            }
             return Ok(());
         }
 

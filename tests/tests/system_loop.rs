@@ -133,6 +133,14 @@ fn lockstep_hybrid_wait_is_byte_identical_to_sim() {
     });
 }
 
+#[test]
+fn lockstep_scheduled_wait_is_byte_identical_to_sim() {
+    // Lockstep has no schedule: `scheduled` polls as `yield` does, and must change nothing.
+    lockstep_matches_sim("ls-sched", Law::Adrc, 10.0, |c| {
+        set_wait(c, WaitStrategy::Scheduled);
+    });
+}
+
 /// `spin` only where docs/design.md says it is sensible: a core of its own. On 2 CPUs that
 /// leaves two spinners, plant on CPU 0 and controller on CPU 1; the observer blocks (woken by the
 /// controller's notification) and shares CPU 0 with the plant and the monitor. Two spinners on
@@ -475,6 +483,14 @@ fn realtime_block_wait_keeps_the_loop() {
 fn realtime_hybrid_wait_keeps_the_loop() {
     let shares = realtime_run("rt-hybrid", |c| set_wait(c, WaitStrategy::Hybrid));
     assert_slept("wait = hybrid", shares);
+}
+
+#[test]
+fn realtime_scheduled_wait_keeps_the_loop_and_sleeps() {
+    // Sleeps until shortly before each input is due, then polls: the same outcome bounds as
+    // the polling default, at the CPU of a blocking wait.
+    let shares = realtime_run("rt-sched", |c| set_wait(c, WaitStrategy::Scheduled));
+    assert_slept("wait = scheduled", shares);
 }
 
 #[test]
