@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# The loop's latency benchmark (issue 5): the in-process floor, the four-process set over
-# iceoryx2 (lockstep, realtime 1 kHz and 5 kHz, every wait strategy and pinning layout), and the
-# critical path over iceoryx2 vs Unix domain sockets, in one run, one progress line per
-# configuration.
+# The loop's latency benchmark (issues 5, 11): the in-process computation floor, the
+# four-process set over iceoryx2 (lockstep, realtime 1 kHz and 5 kHz, the plan's wait
+# strategies and pinning layouts), each configuration repeated and interleaved with its
+# loop-shaped floor (the same processes without the computation), and the critical path over
+# iceoryx2 vs Unix domain sockets, alternating, in one run, one progress line per run.
 #
 #   scripts/bench.sh [--out DIR] [--quick] [--bin-dir DIR] [--no-build] [--docs] [ADRC-BENCH OPTIONS]
 #   scripts/bench.sh --docs-from BENCH_MD
@@ -11,8 +12,8 @@
 # target/release/adrc-bench with the other options (see `target/release/adrc-bench --help`:
 # --prefix, --keep-csv, --retries, --only, --best, --list). Writes DIR/bench.json, DIR/bench.md,
 # DIR/latency_percentiles.png and one DIR/<configuration>.hgrm each (default DIR:
-# runs/bench-<unix time>). The full run takes about ten minutes, --quick under one; run it on
-# an otherwise idle machine. Exit status: adrc-bench's (0 ok, 2 error, 130 interrupted).
+# runs/bench-<unix time>). The full run takes about 30 minutes on 2 CPUs, --quick about 3; run
+# it on an otherwise idle machine. Exit status: adrc-bench's (0 ok, 2 error, 130 interrupted).
 #
 # --docs: after a successful run, rewrites docs/performance.md as the hand-written
 # docs/performance.head.md followed by the run's bench.md (its headings one level down).
@@ -29,7 +30,7 @@ args=()
 doc_head="$here/docs/performance.head.md"
 doc="$here/docs/performance.md"
 
-usage() { sed -n '2,19p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,20p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 die() { echo "bench: error: $*" >&2; exit 2; }
 
 # docs/performance.md: the hand-written head, a line saying where the rest comes from, then

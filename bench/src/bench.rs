@@ -11,17 +11,20 @@ use serde_json::Value;
 
 use crate::child::{interrupted, Interrupted};
 use crate::plot::{Curve, Panel};
-use crate::procset::{run_pair, run_set, Bins, Measured, PairSpec};
+use crate::procset::{run_pair, run_set, Bins, LoopKind, Measured, PairSpec};
+use crate::repeats::{aggregate, floor_ratios, interleaved, Turn};
 use crate::report::{group, Entry};
 
 /// Wait strategies of plant, controller, observer.
 pub type Waits = [WaitStrategy; 3];
 
-const ALL_WAITS: [WaitStrategy; 4] = [
+/// Every wait strategy, by which `--best` names them.
+const ALL_WAITS: [WaitStrategy; 5] = [
     WaitStrategy::Block,
     WaitStrategy::Spin,
     WaitStrategy::Yield,
     WaitStrategy::Hybrid,
+    WaitStrategy::Scheduled,
 ];
 
 /// A wait strategy's name.
@@ -32,6 +35,7 @@ pub fn wait_name(w: WaitStrategy) -> &'static str {
         WaitStrategy::Spin => "spin",
         WaitStrategy::Yield => "yield",
         WaitStrategy::Hybrid => "hybrid",
+        WaitStrategy::Scheduled => "scheduled",
     }
 }
 
@@ -214,7 +218,7 @@ pub enum Job {
         /// Ticks to time.
         ticks: u64,
     },
-    /// The four-process set.
+    /// The four-process set, `repeats` times interleaved with its loop-shaped floor.
     Set {
         /// Table.
         group: &'static str,
@@ -222,8 +226,11 @@ pub enum Job {
         spec: SetSpec,
         /// Why it is special.
         note: Option<String>,
+        /// Interleaved pairs (floor, loop).
+        repeats: u32,
     },
-    /// A long realtime run of the default or the best alternative.
+    /// A long realtime run of the default or the best alternative, `repeats` times
+    /// interleaved with its floor.
     Long {
         /// Rate, Hz.
         rate_hz: f64,
@@ -231,13 +238,17 @@ pub enum Job {
         seconds: f64,
         /// Which.
         pick: Pick,
+        /// Interleaved pairs (floor, loop).
+        repeats: u32,
     },
-    /// The two-process loop over one transport.
+    /// The two-process loop over iceoryx2 and over sockets, alternating, `repeats` each.
     Pair {
-        /// What to run.
+        /// What to run (its `transport` is set per run).
         spec: PairSpec,
         /// Layout name.
         pinning: &'static str,
+        /// Runs per transport.
+        repeats: u32,
     },
 }
 
@@ -248,12 +259,22 @@ struct Sizes {
     lockstep_ticks: u64,
     sweep_1k_s: f64,
     sweep_hi_s: f64,
-    pathological_s: f64,
     long_1k_s: f64,
     long_hi_s: f64,
     pair_paced_ticks: u64,
     pair_free_ticks: u64,
+    /// Interleaved pairs of every realtime and lockstep configuration, and runs per transport.
+    repeats: u32,
+    /// Interleaved pairs of the 60 s runs at 1 kHz (each pair is two minutes).
+    long_1k_repeats: u32,
 }
+
+/// Interleaved pairs of each configuration in the full benchmark (issue 11: at least 5).
+pub const REPEATS_FULL: u32 = 5;
+/// ... and in `--quick` (at least 3).
+pub const REPEATS_QUICK: u32 = 3;
+/// Interleaved pairs of the 60 s runs at 1 kHz (issue 11: at least 3).
+pub const REPEATS_LONG_1K: u32 = 3;
 
 /// The higher realtime rate, Hz.
 pub const HIGH_RATE_HZ: f64 = 5000.0;
@@ -277,8 +298,20 @@ fn default_spec(ids: &[usize]) -> (Waits, String, [Option<usize>; 4]) {
     (waits, name.to_string(), cores)
 }
 
+/// The shipped default's wait strategy and layout names, as the rows of bench.json name them.
+#[must_use]
+pub fn default_label() -> (String, String) {
+    let (w, p, _) = default_spec(&[0, 1]);
+    (waits_name(&w), p)
+}
+
 /// The configurations of a full or quick run on a machine with CPUs `ids`, and the
 /// combinations left out (with why).
+///
+/// Every realtime and lockstep configuration runs [`REPEATS_FULL`] (quick:
+/// [`REPEATS_QUICK`]) times interleaved with its floor, which doubles each one's cost and
+/// multiplies it by the repeats: the matrix is cut to what answers a question within ~30 min
+/// on 2 CPUs (docs/performance.head.md says what was dropped and why).
 #[must_use]
 pub fn plan(quick: bool, ids: &[usize]) -> (Vec<Job>, Vec<String>) {
     let s = if quick {
@@ -287,23 +320,25 @@ pub fn plan(quick: bool, ids: &[usize]) -> (Vec<Job>, Vec<String>) {
             lockstep_ticks: 20_000,
             sweep_1k_s: 2.0,
             sweep_hi_s: 2.0,
-            pathological_s: 1.0,
             long_1k_s: 0.0,
             long_hi_s: 0.0,
             pair_paced_ticks: 1_000,
             pair_free_ticks: 5_000,
+            repeats: REPEATS_QUICK,
+            long_1k_repeats: REPEATS_QUICK,
         }
     } else {
         Sizes {
             floor_ticks: 200_000,
             lockstep_ticks: 100_000,
-            sweep_1k_s: 8.0,
-            sweep_hi_s: 4.0,
-            pathological_s: 3.0,
+            sweep_1k_s: 4.0,
+            sweep_hi_s: 2.0,
             long_1k_s: 60.0,
             long_hi_s: 10.0,
             pair_paced_ticks: 4_000,
             pair_free_ticks: 20_000,
+            repeats: REPEATS_FULL,
+            long_1k_repeats: REPEATS_LONG_1K,
         }
     };
     let n = ids.len();
@@ -313,223 +348,179 @@ pub fn plan(quick: bool, ids: &[usize]) -> (Vec<Job>, Vec<String>) {
     }];
     let mut skipped = Vec::new();
     let (dw, dpin, dcores) = default_spec(ids);
-    let set = |mode, rate_hz, horizon_s, waits: Waits, pinning: String, cores| SetSpec {
+    let set = |mode, rate_hz, horizon_s, waits: Waits, pinning: &str, cores| SetSpec {
         mode,
         rate_hz,
         horizon_s,
         waits,
-        pinning,
+        pinning: pinning.to_string(),
         cores,
     };
     let same = |w| [w; 3];
+    let yield_ = WaitStrategy::Yield;
+    let block = WaitStrategy::Block;
+    let spin = WaitStrategy::Spin;
+    // A layout of the plan where the machine has it (`none` always exists).
+    let at = |p: Pinning| layouts.contains(&p).then(|| (p.name(), p.cores(ids)));
+    let push = |group, spec: SetSpec, jobs: &mut Vec<Job>| {
+        let note = pathological(&spec.waits, &spec.cores[..3], n)
+            .map(|why| format!("pathological: {why}"));
+        jobs.push(Job::Set {
+            group,
+            spec,
+            note,
+            repeats: s.repeats,
+        });
+    };
 
-    // Lockstep: the maximum rate. Every wait strategy on every layout, except spinners that
-    // would share a CPU.
+    // Lockstep: the maximum rate, of the default, the blocking waits, and the layout that
+    // keeps the loop on one CPU.
     let lockstep_horizon = s.lockstep_ticks as f64 * 1e-3;
-    if quick {
-        jobs.push(Job::Set {
-            group: group::LOCKSTEP,
-            spec: set(
-                Mode::Lockstep,
-                0.0,
-                lockstep_horizon,
-                dw,
-                dpin.clone(),
-                dcores,
-            ),
-            note: None,
-        });
-        let p = Pinning::Shared;
-        jobs.push(Job::Set {
-            group: group::LOCKSTEP,
-            spec: set(
-                Mode::Lockstep,
-                0.0,
-                lockstep_horizon,
-                same(WaitStrategy::Block),
-                p.name().into(),
-                p.cores(ids),
-            ),
-            note: None,
-        });
-    } else {
-        for w in ALL_WAITS {
-            for p in &layouts {
-                let cores = p.cores(ids);
-                if let Some(why) = pathological(&same(w), &cores, n) {
-                    skipped.push(format!(
-                        "lockstep {} pin={}: {why} (ms per hand-off; measured in realtime instead)",
-                        wait_name(w),
-                        p.name()
-                    ));
-                    continue;
-                }
-                jobs.push(Job::Set {
-                    group: group::LOCKSTEP,
-                    spec: set(
-                        Mode::Lockstep,
-                        0.0,
-                        lockstep_horizon,
-                        same(w),
-                        p.name().into(),
-                        cores,
-                    ),
-                    note: None,
-                });
-            }
+    let mut lockstep: Vec<(Waits, &str, [Option<usize>; 4])> = vec![(dw, &dpin, dcores)];
+    if let Some((p, c)) = at(Pinning::Shared) {
+        lockstep.push((same(block), p, c));
+    }
+    if !quick {
+        if let Some((p, c)) = at(Pinning::MonitorApart) {
+            lockstep.push((same(yield_), p, c));
         }
     }
+    for (w, p, c) in lockstep {
+        push(
+            group::LOCKSTEP,
+            set(Mode::Lockstep, 0.0, lockstep_horizon, w, p, c),
+            &mut jobs,
+        );
+    }
 
-    // Realtime sweeps.
+    // Realtime sweeps: the default, each other wait strategy on the default layout, the
+    // lower-CPU layout, and the busy-polled critical path on CPUs of its own.
     for (g, rate, secs) in [
         (group::SWEEP_1K, 1000.0, s.sweep_1k_s),
         (group::SWEEP_HI, HIGH_RATE_HZ, s.sweep_hi_s),
     ] {
-        // Pathological configurations (spinning on a shared CPU) get a shorter run.
-        let secs_for = |pathological: bool| if pathological { s.pathological_s } else { secs };
+        let mut cfgs: Vec<(Waits, &str, [Option<usize>; 4])> = vec![(dw, &dpin, dcores)];
+        // Time-triggered waiting on the default layout, in the same series as the polling
+        // default (issue 11 judges one against the other).
+        let scheduled = same(WaitStrategy::Scheduled);
+        if dw != scheduled {
+            if let Some((p, c)) = at(Pinning::Shared) {
+                if !quick || rate == 1000.0 {
+                    cfgs.push((scheduled, p, c));
+                }
+            }
+        }
         if quick {
-            let mut cfgs = vec![(dw, dpin.clone(), dcores)];
             if rate == 1000.0 {
-                for w in [WaitStrategy::Block, WaitStrategy::Hybrid] {
-                    cfgs.push((same(w), "shared".into(), Pinning::Shared.cores(ids)));
+                if let Some((p, c)) = at(Pinning::Shared) {
+                    cfgs.push((same(block), p, c));
                 }
-                cfgs.push((
-                    same(WaitStrategy::Spin),
-                    "split".into(),
-                    Pinning::Split.cores(ids),
-                ));
             }
-            for (w, pin, cores) in cfgs {
-                let note = pathological(&w, &cores, n).map(|why| format!("pathological: {why}"));
-                let secs = secs_for(note.is_some());
-                jobs.push(Job::Set {
-                    group: g,
-                    spec: set(Mode::Realtime, rate, secs, w, pin, cores),
-                    note,
-                });
-            }
-            continue;
-        }
-        for w in ALL_WAITS {
-            for p in &layouts {
-                let cores = p.cores(ids);
-                let note = pathological(&same(w), &cores, n);
-                if note.is_some() && rate != 1000.0 && *p != Pinning::Split {
-                    // Measured on every layout at 1 kHz; once at the high rate is enough.
-                    skipped.push(format!(
-                        "realtime {} Hz spin pin={}: pathological, shown at 1 kHz and with pin=split",
-                        rate,
-                        p.name()
-                    ));
-                    continue;
+        } else {
+            let shared = at(Pinning::Shared);
+            if rate == 1000.0 {
+                if let Some((p, c)) = shared {
+                    cfgs.push((same(block), p, c));
+                    cfgs.push((same(WaitStrategy::Hybrid), p, c));
+                    cfgs.push(([yield_, yield_, block], p, c));
                 }
-                let secs = secs_for(note.is_some());
-                jobs.push(Job::Set {
-                    group: g,
-                    spec: set(Mode::Realtime, rate, secs, same(w), p.name().into(), cores),
-                    note: note.map(|why| format!("pathological: {why}")),
-                });
+            }
+            if let Some((p, c)) = at(Pinning::MonitorApart) {
+                cfgs.push((same(yield_), p, c));
+            }
+            if let Some((p, c)) = at(Pinning::Split) {
+                cfgs.push(([spin, spin, block], p, c));
             }
         }
-        // Mixed strategies: busy-poll the critical path on CPUs of its own, block the
-        // observer (off the critical path); and yield on the critical path with a blocking
-        // observer.
-        let mixed: [(Waits, Pinning); 2] = [
-            (
-                [WaitStrategy::Spin, WaitStrategy::Spin, WaitStrategy::Block],
-                Pinning::Split,
-            ),
-            (
-                [
-                    WaitStrategy::Yield,
-                    WaitStrategy::Yield,
-                    WaitStrategy::Block,
-                ],
-                Pinning::Shared,
-            ),
-        ];
-        for (w, p) in mixed {
-            if !layouts.contains(&p) {
-                continue;
-            }
-            let cores = p.cores(ids);
-            if pathological(&w, &cores, n).is_some() {
-                continue;
-            }
-            jobs.push(Job::Set {
-                group: g,
-                spec: set(Mode::Realtime, rate, secs, w, p.name().into(), cores),
-                note: None,
-            });
+        for (w, p, c) in cfgs {
+            push(g, set(Mode::Realtime, rate, secs, w, p, c), &mut jobs);
         }
+    }
+    skipped.push(
+        "layout `none` and `split` except for spin/spin/block: the scheduler's placement and a \
+         plant alone on a CPU were never the best in earlier sweeps (docs/performance.head.md)"
+            .into(),
+    );
+    skipped.push(
+        "`spin` on plant, controller and observer, and every pathological layout (two spinners \
+         on a CPU): ms per hand-off, known; spin/spin/block pin=split is the busy-polled \
+         critical path"
+            .into(),
+    );
+    if quick {
+        skipped.push("the long runs (60 s at 1 kHz, 10 s at 5 kHz): not in --quick".into());
     }
 
     if !quick {
-        for (rate, secs) in [(1000.0, s.long_1k_s), (HIGH_RATE_HZ, s.long_hi_s)] {
+        for (rate, secs, repeats) in [
+            (1000.0, s.long_1k_s, s.long_1k_repeats),
+            (HIGH_RATE_HZ, s.long_hi_s, s.repeats),
+        ] {
             for pick in [Pick::Default, Pick::BestOther] {
                 jobs.push(Job::Long {
                     rate_hz: rate,
                     seconds: secs,
                     pick,
+                    repeats,
                 });
             }
         }
     }
 
     // Transports: the two-process loop, paced at 1 kHz and free-running.
-    let pair_waits: Vec<WaitStrategy> = if quick {
-        vec![WaitStrategy::Block, WaitStrategy::Yield]
-    } else {
-        ALL_WAITS.to_vec()
-    };
-    let pair_layouts: Vec<Pinning> = if quick {
-        vec![Pinning::Shared]
-    } else {
-        layouts
-            .iter()
-            .copied()
-            .filter(|p| matches!(p, Pinning::Shared | Pinning::Split))
-            .collect()
-    };
+    let mut pair_cfgs: Vec<(WaitStrategy, Pinning)> = vec![(yield_, Pinning::Shared)];
+    pair_cfgs.push((block, Pinning::Shared));
+    if !quick {
+        pair_cfgs.push((spin, Pinning::Split));
+    }
     for paced in [true, false] {
-        for &w in &pair_waits {
-            for &p in &pair_layouts {
-                let cores = p.pair_cores(ids);
-                if let Some(why) = pathological(&[w, w], &cores, n) {
-                    if paced {
-                        skipped.push(format!(
-                            "transport loop {} pin={}: {why} (ms per hand-off for both transports)",
-                            wait_name(w),
-                            p.name()
-                        ));
-                    }
-                    continue;
-                }
-                for transport in ["iceoryx2", "uds"] {
-                    jobs.push(Job::Pair {
-                        spec: PairSpec {
-                            transport,
-                            wait: wait_name(w),
-                            paced,
-                            period_s: 1e-3,
-                            ticks: if paced {
-                                s.pair_paced_ticks
-                            } else {
-                                s.pair_free_ticks
-                            },
-                            cores,
-                        },
-                        pinning: p.name(),
-                    });
-                }
+        for &(w, p) in &pair_cfgs {
+            if !layouts.contains(&p) {
+                continue;
             }
+            let cores = p.pair_cores(ids);
+            if let Some(why) = pathological(&[w, w], &cores, n) {
+                if paced {
+                    skipped.push(format!(
+                        "transport loop {} pin={}: {why} (ms per hand-off for both transports)",
+                        wait_name(w),
+                        p.name()
+                    ));
+                }
+                continue;
+            }
+            jobs.push(Job::Pair {
+                spec: PairSpec {
+                    transport: "iceoryx2",
+                    wait: wait_name(w),
+                    paced,
+                    period_s: 1e-3,
+                    ticks: if paced {
+                        s.pair_paced_ticks
+                    } else {
+                        s.pair_free_ticks
+                    },
+                    cores,
+                },
+                pinning: p.name(),
+                repeats: s.repeats,
+            });
         }
+    }
+    if !quick {
+        skipped.push(
+            "transport loop `hybrid`, and `block`/`yield` pin=split: the sweep's hybrid and \
+             split rows answer those"
+                .into(),
+        );
     }
     (jobs, skipped)
 }
 
 /// A job's name as `--only` matches it: the name of its bench.json entry (for the long runs,
-/// `long-<rate>-default` / `long-<rate>-best`, as the configuration is picked at run time).
+/// `long-<rate>-default` / `long-<rate>-best`, as the configuration is picked at run time; for
+/// the transport pairs `iceoryx2-vs-uds-loop-…`, whose entries are `iceoryx2-loop-…` and
+/// `uds-loop-…`).
 #[must_use]
 pub fn job_name(job: &Job) -> String {
     match job {
@@ -544,7 +535,9 @@ pub fn job_name(job: &Job) -> String {
                 "best"
             }
         ),
-        Job::Pair { spec, pinning } => pair_name(spec, pinning),
+        Job::Pair { spec, pinning, .. } => {
+            pair_name(spec, pinning).replacen("iceoryx2-", "iceoryx2-vs-uds-", 1)
+        }
     }
 }
 
@@ -652,28 +645,39 @@ pub struct Outcome {
 
 /// Fills the measured fields of `e` (whose labels are set) from `m`.
 fn measured(m: &Measured, mut e: Entry) -> Entry {
-    // One window for every process: from the plant's start (where each was marked) to the last
-    // exit. Over each process's own window the shares would not add up: a poller that outlives
-    // the plant by 100 ms at 100 % while the plant used half a CPU would make the total exceed
-    // the machine.
-    let span_s = m
-        .exits
-        .values()
-        .map(|x| x.wall.as_secs_f64())
-        .fold(0.0, f64::max)
-        .max(1e-9);
-    let mut cpu: BTreeMap<String, f64> = m
-        .exits
-        .iter()
-        .map(|(k, x)| (k.clone(), 100.0 * x.cpu.as_secs_f64() / span_s))
-        .collect();
+    // One window for every process (see `procset::CpuWindow`): from the plant's start to the
+    // loop's end. Over each process's own window the shares would not add up: controller and
+    // observer poll on after the plant's end until they are stopped. A process whose /proc
+    // could not be read falls back to its own window (from wait4), and is named.
+    let window = m.cpu_window.clone().unwrap_or_default();
+    let span_s = if window.seconds > 0.0 {
+        window.seconds
+    } else {
+        m.exits
+            .values()
+            .map(|x| x.wall.as_secs_f64())
+            .fold(0.0, f64::max)
+            .max(1e-9)
+    };
+    let mut unknown = Vec::new();
+    let mut cpu = BTreeMap::new();
+    let mut cs = BTreeMap::new();
+    for (k, x) in &m.exits {
+        let (c, n) = match (
+            window.cpu_s.get(k).copied().flatten(),
+            window.context_switches.get(k).copied().flatten(),
+        ) {
+            (Some(c), Some(n)) => (c, n),
+            _ => {
+                unknown.push(k.clone());
+                (x.cpu.as_secs_f64(), x.context_switches)
+            }
+        };
+        cpu.insert(k.clone(), 100.0 * c / span_s);
+        cs.insert(k.clone(), n);
+    }
     let total: f64 = cpu.values().sum();
     cpu.insert("total".into(), total);
-    let mut cs: BTreeMap<String, u64> = m
-        .exits
-        .iter()
-        .map(|(k, x)| (k.clone(), x.context_switches))
-        .collect();
     let total: u64 = cs.values().sum();
     cs.insert("total".into(), total);
     e.hgrm = Some(format!("{}.hgrm", e.name));
@@ -686,10 +690,32 @@ fn measured(m: &Measured, mut e: Entry) -> Entry {
     e.cpu_percent = cpu;
     e.context_switches = cs;
     e.extra = m.extra.clone();
+    e.extra.insert(
+        "cpu_window".into(),
+        serde_json::json!({
+            "from": "plant start",
+            "to": "plant exit (the loop's end)",
+            "seconds": (span_s * 1e4).round() / 1e4,
+            "unknown": unknown,
+        }),
+    );
+    let round = |v: f64| (v * 10.0).round() / 10.0;
+    match &m.steal_percent {
+        Some(s) => {
+            let per_cpu: BTreeMap<&String, f64> = s.iter().map(|(k, v)| (k, round(*v))).collect();
+            e.extra
+                .insert("steal_percent".into(), serde_json::json!(per_cpu));
+        }
+        None => {
+            e.extra.insert("steal_percent".into(), Value::Null);
+        }
+    }
     if is_disturbed(m) {
         let why = format!(
-            "disturbed: other work used {:.0}% of a CPU, {:.0}% at peak",
-            m.foreign_cpu_percent, m.foreign_cpu_peak_percent
+            "disturbed: other work used {:.0}% of a CPU ({:.0}% steal), {:.0}% at peak",
+            m.foreign_cpu_percent + m.steal_total_percent(),
+            m.steal_total_percent(),
+            m.foreign_cpu_peak_percent
         );
         e.note = Some(match e.note.take() {
             Some(n) => format!("{n}; {why}"),
@@ -699,28 +725,30 @@ fn measured(m: &Measured, mut e: Entry) -> Entry {
     e
 }
 
-/// The best realtime sweep configuration at `rate_hz` other than the default: fewest
-/// deadline misses, then lowest p99.9, then lowest p99.
+/// The best realtime sweep configuration at `rate_hz` other than the default: undisturbed
+/// rows first (a disturbed one only if nothing else), then fewest deadline misses, lowest
+/// p99.9, lowest p99 (the medians over its repeats). Pathological rows are never the best.
 fn best_other<'a>(
     sweep: &'a [(Entry, SetSpec)],
     rate_hz: f64,
     default: &(Waits, String, [Option<usize>; 4]),
 ) -> Option<&'a (Entry, SetSpec)> {
+    let has = |e: &Entry, what: &str| e.note.as_deref().is_some_and(|n| n.contains(what));
     sweep
         .iter()
         .filter(|(e, s)| {
             e.rate_hz == Some(rate_hz)
-                && e.note.is_none()
+                && !has(e, "pathological")
                 && e.latency_ns.is_some()
                 && !(s.waits == default.0 && s.cores == default.2)
         })
         .min_by_key(|(e, _)| {
             let l = e.latency_ns.expect("filtered");
-            (e.deadline_misses, l.p999, l.p99)
+            (has(e, "disturbed"), e.deadline_misses, l.p999, l.p99)
         })
 }
 
-/// Runs `jobs` in order, printing a progress line per configuration.
+/// Runs `jobs` in order, printing a progress line per configuration and one per row.
 pub fn run(settings: &RunSettings, jobs: &[Job], skipped: Vec<String>) -> Result<Outcome> {
     let mut out = Outcome {
         skipped,
@@ -729,45 +757,45 @@ pub fn run(settings: &RunSettings, jobs: &[Job], skipped: Vec<String>) -> Result
     let mut sweep: Vec<(Entry, SetSpec)> = Vec::new();
     let total = jobs.len();
     let width = total.to_string().len();
-    let runs = settings.out.join("runs");
     let default = default_spec(&settings.ids);
     for (i, job) in jobs.iter().enumerate() {
         if interrupted() {
             return Err(Interrupted.into());
         }
-        let prefix = format!("{}-{i}", settings.prefix_base);
         let head = format!("[{:>width$}/{total}]", i + 1);
-        // One four-process run of `spec` on this job's prefix, repeated while disturbed.
-        let measure_set = |spec: &SetSpec, name: &str| {
-            retried(settings.retries, || {
-                run_set(
-                    &settings.bins,
-                    &spec.config(),
-                    &prefix,
-                    &runs.join(name),
-                    settings.keep_csv,
-                )
-            })
+        let ctx = JobCtx {
+            settings,
+            index: i,
+            head: &head,
         };
-        let result: Result<Entry> = (|| match job {
+        let result: Result<Vec<Entry>> = (|| match job {
             Job::Floor { ticks } => {
-                progress(&format!("{head} in-process floor {ticks} ticks"));
-                floor_entry(*ticks, &settings.out)
+                println!("{head} in-process floor {ticks} ticks");
+                Ok(vec![floor_entry(*ticks, &settings.out)?])
             }
-            Job::Set { group, spec, note } => {
-                progress(&format!("{head} {}", describe_set(spec)));
-                let name = set_name(spec, "");
-                let m = measure_set(spec, &name)?;
-                let e = set_entry(&m, name, group, spec, &prefix, note.clone(), &settings.out)?;
+            Job::Set {
+                group,
+                spec,
+                note,
+                repeats,
+            } => {
+                println!(
+                    "{head} {}, {repeats} pairs with its floor",
+                    describe_set(spec)
+                );
+                let rows = ctx.set_with_floor(group, spec, note.clone(), "", *repeats)?;
                 if *group == group::SWEEP_1K || *group == group::SWEEP_HI {
-                    sweep.push((e.clone(), spec.clone()));
+                    if let Some(real) = rows.iter().find(|e| e.kind == LoopKind::Adrc.name()) {
+                        sweep.push((real.clone(), spec.clone()));
+                    }
                 }
-                Ok(e)
+                Ok(rows)
             }
             Job::Long {
                 rate_hz,
                 seconds,
                 pick,
+                repeats,
             } => {
                 let (spec, why) = match pick {
                     Pick::Default => (
@@ -797,13 +825,15 @@ pub fn run(settings: &RunSettings, jobs: &[Job], skipped: Vec<String>) -> Result
                             },
                             "given with --best",
                         ),
+                        // The sweep's best is measured again here, with repeats of its own,
+                        // before it is reported as the best.
                         None => match best_other(&sweep, *rate_hz, &default) {
                             Some((_, s)) => (
                                 SetSpec {
                                     horizon_s: *seconds,
                                     ..s.clone()
                                 },
-                                "best of the sweep other than the default",
+                                "best of the sweep other than the default, measured again",
                             ),
                             None => anyhow::bail!(
                                 "no sweep result to pick the best from (run the sweep, or name \
@@ -812,50 +842,46 @@ pub fn run(settings: &RunSettings, jobs: &[Job], skipped: Vec<String>) -> Result
                         },
                     },
                 };
-                progress(&format!("{head} {} ({why})", describe_set(&spec)));
-                let name = set_name(&spec, &format!("-{seconds}s"));
-                let m = measure_set(&spec, &name)?;
-                set_entry(
-                    &m,
-                    name,
+                println!(
+                    "{head} {} ({why}), {repeats} pairs with its floor",
+                    describe_set(&spec)
+                );
+                ctx.set_with_floor(
                     group::LONG,
                     &spec,
-                    &prefix,
                     Some(why.to_string()),
-                    &settings.out,
+                    &format!("-{seconds}s"),
+                    *repeats,
                 )
             }
-            Job::Pair { spec, pinning } => {
+            Job::Pair {
+                spec,
+                pinning,
+                repeats,
+            } => {
                 let mode = if spec.paced { "realtime" } else { "lockstep" };
                 let rate = if spec.paced { " 1kHz" } else { "" };
-                progress(&format!(
-                    "{head} {} loop {mode}{rate} {} pin={pinning} {} ticks",
-                    spec.transport, spec.wait, spec.ticks
-                ));
-                let name = pair_name(spec, pinning);
-                let m = retried(settings.retries, || {
-                    run_pair(&settings.bins, spec, &prefix, &runs.join(&name))
-                })?;
-                copy_hgrm(&m.hgrm, &settings.out, &name)?;
-                let mut e = Entry::new(&name, group::TRANSPORT, spec.transport, mode);
-                e.wait = spec.wait.to_string();
-                e.pinning = (*pinning).to_string();
-                e.rate_hz = spec.paced.then_some(1.0 / spec.period_s);
-                e.prefix = Some(prefix.clone());
-                Ok(measured(&m, e))
+                println!(
+                    "{head} iceoryx2 vs uds loop {mode}{rate} {} pin={pinning} {} ticks, {repeats} \
+                     each, alternating",
+                    spec.wait, spec.ticks
+                );
+                ctx.pair_alternating(spec, pinning, *repeats)
             }
         })();
         match result {
-            Ok(e) => {
-                println!(" ... {}", e.figures());
-                out.entries.push(e);
+            Ok(rows) => {
+                for e in rows {
+                    println!("{head} = {}: {}", e.name, e.figures());
+                    out.entries.push(e);
+                }
             }
             Err(e) if e.is::<Interrupted>() => {
-                println!(" ... interrupted");
+                println!("{head} ... interrupted");
                 return Err(e);
             }
             Err(e) => {
-                println!(" ... FAILED");
+                println!("{head} ... FAILED");
                 eprintln!("adrc-bench: {head} failed: {e:#}");
                 out.failures.push((head, format!("{e:#}")));
             }
@@ -864,30 +890,175 @@ pub fn run(settings: &RunSettings, jobs: &[Job], skipped: Vec<String>) -> Result
     Ok(out)
 }
 
-/// Other load above this (% of one CPU) over a run makes it disturbed: it is repeated.
+/// What every run of a job needs.
+struct JobCtx<'a> {
+    settings: &'a RunSettings,
+    index: usize,
+    head: &'a str,
+}
+
+impl JobCtx<'_> {
+    /// The prefix of run `r` (`tag` says which side) of this job: every run has its own.
+    fn prefix(&self, tag: &str, r: u32) -> String {
+        format!(
+            "{}-{}-{tag}{}",
+            self.settings.prefix_base,
+            self.index,
+            r + 1
+        )
+    }
+
+    /// `spec` `repeats` times interleaved with its floor (floor first in each pair): the
+    /// floor's row and the loop's, each the median of its runs, the loop's with its ratios.
+    fn set_with_floor(
+        &self,
+        group: &str,
+        spec: &SetSpec,
+        note: Option<String>,
+        suffix: &str,
+        repeats: u32,
+    ) -> Result<Vec<Entry>> {
+        let name = set_name(spec, suffix);
+        let floor_name = format!("{name}-floor");
+        let mut runs: [Vec<Entry>; 2] = [Vec::new(), Vec::new()];
+        for (r, turn) in interleaved(repeats) {
+            if interrupted() {
+                return Err(Interrupted.into());
+            }
+            let (kind, row, tag, slot) = match turn {
+                Turn::First => (LoopKind::Floor, &floor_name, "f", 0),
+                Turn::Second => (LoopKind::Adrc, &name, "a", 1),
+            };
+            let run_name = format!("{row}.r{}", r + 1);
+            let run_dir = format!("runs/{row}/r{}", r + 1);
+            let prefix = self.prefix(tag, r);
+            progress(&format!(
+                "{}   {} {}/{repeats}",
+                self.head,
+                kind.name(),
+                r + 1
+            ));
+            let m = retried(self.settings.retries, || {
+                run_set(
+                    &self.settings.bins,
+                    kind,
+                    &spec.config(),
+                    &prefix,
+                    &self.settings.out.join(&run_dir),
+                    self.settings.keep_csv,
+                )
+            })?;
+            let mut e = set_entry(
+                &m,
+                run_name,
+                group,
+                spec,
+                &prefix,
+                note.clone(),
+                &self.settings.out,
+            )?;
+            e.kind = kind.name().into();
+            e.extra.insert("run_dir".into(), Value::from(run_dir));
+            println!(" ... {}", e.figures());
+            runs[slot].push(e);
+        }
+        let [floor_runs, real_runs] = runs;
+        let ratios = floor_ratios(&floor_name, &real_runs, &floor_runs);
+        let floor = aggregate(&floor_name, floor_runs);
+        let mut real = aggregate(&name, real_runs);
+        real.floor_ratio = Some(ratios);
+        Ok(vec![floor, real])
+    }
+
+    /// The two-process loop over iceoryx2 and over sockets, alternating, `repeats` each.
+    fn pair_alternating(
+        &self,
+        spec: &PairSpec,
+        pinning: &'static str,
+        repeats: u32,
+    ) -> Result<Vec<Entry>> {
+        let mut runs: [Vec<Entry>; 2] = [Vec::new(), Vec::new()];
+        let mode = if spec.paced { "realtime" } else { "lockstep" };
+        for (r, turn) in interleaved(repeats) {
+            if interrupted() {
+                return Err(Interrupted.into());
+            }
+            let (transport, tag, slot) = match turn {
+                Turn::First => ("iceoryx2", "i", 0),
+                Turn::Second => ("uds", "u", 1),
+            };
+            let spec = PairSpec {
+                transport,
+                ..spec.clone()
+            };
+            let row = pair_name(&spec, pinning);
+            let run_name = format!("{row}.r{}", r + 1);
+            let run_dir = format!("runs/{row}/r{}", r + 1);
+            let prefix = self.prefix(tag, r);
+            progress(&format!("{}   {transport} {}/{repeats}", self.head, r + 1));
+            let m = retried(self.settings.retries, || {
+                run_pair(
+                    &self.settings.bins,
+                    &spec,
+                    &prefix,
+                    &self.settings.out.join(&run_dir),
+                )
+            })?;
+            copy_hgrm(&m.hgrm, &self.settings.out, &run_name)?;
+            let mut e = Entry::new(&run_name, group::TRANSPORT, transport, mode);
+            e.wait = spec.wait.to_string();
+            e.pinning = pinning.to_string();
+            e.rate_hz = spec.paced.then_some(1.0 / spec.period_s);
+            e.prefix = Some(prefix.clone());
+            let mut e = measured(&m, e);
+            e.extra.insert("run_dir".into(), Value::from(run_dir));
+            println!(" ... {}", e.figures());
+            runs[slot].push(e);
+        }
+        let [iox, uds] = runs;
+        let name = |s: &str| {
+            pair_name(
+                &PairSpec {
+                    transport: if s == "i" { "iceoryx2" } else { "uds" },
+                    ..spec.clone()
+                },
+                pinning,
+            )
+        };
+        Ok(vec![aggregate(&name("i"), iox), aggregate(&name("u"), uds)])
+    }
+}
+
+/// Other load above this (% of one CPU, steal included) over a run makes it disturbed: it is
+/// repeated.
 pub const DISTURBED_PERCENT: f64 = 15.0;
 /// ... or above this in any one-second interval of the run.
 pub const DISTURBED_PEAK_PERCENT: f64 = 40.0;
 
+/// Other work on the machine during the run, steal included (the hypervisor running someone
+/// else on our vCPUs is other work too), % of one CPU.
+fn other_work(m: &Measured) -> f64 {
+    m.foreign_cpu_percent + m.steal_total_percent()
+}
+
 fn disturbance(m: &Measured) -> f64 {
-    m.foreign_cpu_percent
-        .max(m.foreign_cpu_peak_percent * DISTURBED_PERCENT / DISTURBED_PEAK_PERCENT)
+    other_work(m).max(m.foreign_cpu_peak_percent * DISTURBED_PERCENT / DISTURBED_PEAK_PERCENT)
 }
 
 fn is_disturbed(m: &Measured) -> bool {
-    m.foreign_cpu_percent > DISTURBED_PERCENT || m.foreign_cpu_peak_percent > DISTURBED_PEAK_PERCENT
+    other_work(m) > DISTURBED_PERCENT || m.foreign_cpu_peak_percent > DISTURBED_PEAK_PERCENT
 }
 
 /// Runs `f` again, up to `retries` times, while other work on the machine disturbed the run
-/// (more than [`DISTURBED_PERCENT`] of a CPU on average, or [`DISTURBED_PEAK_PERCENT`] in some
-/// second); returns the least disturbed attempt.
+/// (more than [`DISTURBED_PERCENT`] of a CPU on average, steal included, or
+/// [`DISTURBED_PEAK_PERCENT`] in some second); returns the least disturbed attempt.
 fn retried(retries: u32, mut f: impl FnMut() -> Result<Measured>) -> Result<Measured> {
     let mut best: Option<Measured> = None;
     for attempt in 0..=retries {
         let mut m = f()?;
         m.extra.insert("attempts".into(), Value::from(attempt + 1));
         let disturbed = is_disturbed(&m);
-        let (avg, peak) = (m.foreign_cpu_percent, m.foreign_cpu_peak_percent);
+        let (avg, peak) = (other_work(&m), m.foreign_cpu_peak_percent);
         if best
             .as_ref()
             .is_none_or(|b| disturbance(&m) < disturbance(b))
@@ -910,6 +1081,13 @@ fn retried(retries: u32, mut f: impl FnMut() -> Result<Measured>) -> Result<Meas
     m.extra.insert(
         "foreign_cpu_peak_percent".into(),
         round(m.foreign_cpu_peak_percent),
+    );
+    m.extra.insert(
+        "steal_total_percent".into(),
+        match m.steal_percent {
+            Some(_) => round(m.steal_total_percent()),
+            None => Value::Null,
+        },
     );
     Ok(m)
 }
@@ -998,6 +1176,10 @@ fn floor_entry(ticks: u64, out: &Path) -> Result<Entry> {
         prefix: None,
         note: Some("ns per tick of the computation".into()),
         extra,
+        kind: "computation".into(),
+        spread: None,
+        floor_ratio: None,
+        repeats: Vec::new(),
     })
 }
 
@@ -1011,6 +1193,7 @@ pub fn panels(entries: &[Entry], out: &Path) -> Vec<Panel> {
         "yield" => 2,
         "hybrid" => 1,
         "spin/spin/block" => 4,
+        "scheduled" => 6,
         _ => 9,
     };
     let mut panels = Vec::new();
@@ -1029,7 +1212,8 @@ pub fn panels(entries: &[Entry], out: &Path) -> Vec<Panel> {
     ] {
         let mut curves = Vec::new();
         let mut waits: Vec<&str> = Vec::new();
-        for e in entries.iter().filter(|e| e.group == g) {
+        // The loop's rows; its floor's are in the tables and, for the long runs, below.
+        for e in entries.iter().filter(|e| e.group == g && e.kind == "adrc") {
             if !waits.contains(&e.wait.as_str()) {
                 waits.push(&e.wait);
             }
@@ -1038,7 +1222,9 @@ pub fn panels(entries: &[Entry], out: &Path) -> Vec<Panel> {
             // The lowest p99.9 of the strategy, pathological layouts only if nothing else.
             let best = entries
                 .iter()
-                .filter(|e| e.group == g && e.wait == w && e.latency_ns.is_some())
+                .filter(|e| {
+                    e.group == g && e.kind == "adrc" && e.wait == w && e.latency_ns.is_some()
+                })
                 .min_by_key(|e| {
                     let pathological = e
                         .note
@@ -1062,7 +1248,8 @@ pub fn panels(entries: &[Entry], out: &Path) -> Vec<Panel> {
         {
             curves.push(Curve {
                 label: format!(
-                    "{} pin={} ({:.0} s, {})",
+                    "{}{} pin={} ({:.0} s, {})",
+                    if e.kind == "floor" { "floor: " } else { "" },
                     e.wait,
                     e.pinning,
                     e.duration_s,
@@ -1073,16 +1260,8 @@ pub fn panels(entries: &[Entry], out: &Path) -> Vec<Panel> {
                 color: 5 + j,
             });
         }
-        if rate == 1000.0 {
-            if let Some(f) = entries.iter().find(|e| e.group == group::FLOOR) {
-                curves.push(Curve {
-                    label: "floor: one tick's computation, in-process".into(),
-                    hgrm: hgrm(f),
-                    dashed: true,
-                    color: 7,
-                });
-            }
-        }
+        // The in-process floor is a computation time per tick, not a latency: it is a row of
+        // the tables, never a curve here.
         if !curves.is_empty() {
             panels.push(Panel {
                 title: title.into(),
@@ -1095,7 +1274,12 @@ pub fn panels(entries: &[Entry], out: &Path) -> Vec<Panel> {
     for w in ["block", "spin", "yield", "hybrid"] {
         if let Some(e) = entries
             .iter()
-            .filter(|e| e.group == group::LOCKSTEP && e.wait == w && e.latency_ns.is_some())
+            .filter(|e| {
+                e.group == group::LOCKSTEP
+                    && e.kind == "adrc"
+                    && e.wait == w
+                    && e.latency_ns.is_some()
+            })
             .max_by(|a, b| a.tick_rate_hz.total_cmp(&b.tick_rate_hz))
         {
             curves.push(Curve {
@@ -1152,4 +1336,68 @@ pub fn panels(entries: &[Entry], out: &Path) -> Vec<Panel> {
         });
     }
     panels
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn repeats_of(job: &Job) -> Option<u32> {
+        match job {
+            Job::Floor { .. } => None,
+            Job::Set { repeats, .. } | Job::Long { repeats, .. } | Job::Pair { repeats, .. } => {
+                Some(*repeats)
+            }
+        }
+    }
+
+    #[test]
+    fn every_configuration_repeats_enough() {
+        for (quick, least) in [(true, 3), (false, 5)] {
+            let (jobs, _) = plan(quick, &[0, 1]);
+            for j in &jobs {
+                let Some(r) = repeats_of(j) else { continue };
+                let long_1k = matches!(j, Job::Long { rate_hz, .. } if *rate_hz == 1000.0);
+                assert!(
+                    r >= if long_1k { 3 } else { least },
+                    "{}: {r} repeats",
+                    job_name(j)
+                );
+            }
+            let names: Vec<String> = jobs.iter().map(job_name).collect();
+            let unique: std::collections::BTreeSet<&String> = names.iter().collect();
+            assert_eq!(unique.len(), names.len(), "{names:?}");
+        }
+        // The full plan keeps the long runs: 60 s at 1 kHz, 10 s at 5 kHz, default and best.
+        let (jobs, _) = plan(false, &[0, 1]);
+        let long: Vec<(f64, f64)> = jobs
+            .iter()
+            .filter_map(|j| match j {
+                Job::Long {
+                    rate_hz, seconds, ..
+                } => Some((*rate_hz, *seconds)),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(
+            long,
+            [
+                (1000.0, 60.0),
+                (1000.0, 60.0),
+                (5000.0, 10.0),
+                (5000.0, 10.0)
+            ]
+        );
+    }
+
+    #[test]
+    fn the_default_is_named_as_its_rows_are() {
+        // Whatever the default is, it is one of the plan's layouts, by the name its rows carry.
+        let (wait, pinning) = default_label();
+        assert!(!wait.is_empty());
+        assert!(
+            Pinning::available(4).iter().any(|p| p.name() == pinning),
+            "{pinning}"
+        );
+    }
 }

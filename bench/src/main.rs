@@ -1,21 +1,26 @@
 //! `adrc-bench`: the loop's latency benchmark, in one run (issue 5).
 //!
-//! * the floor: one tick's computation in-process (plant step, ESO, law), ns/tick;
+//! * the computation floor: one tick's computation in-process (plant step, ESO, law), ns/tick;
 //! * the four-process set over iceoryx2 (the release binaries `plant`, `controller`,
 //!   `observer`, `monitor`): lockstep free-running (the maximum closed-loop rate) and
-//!   realtime at 1 kHz and 5 kHz, for each wait strategy and the pinning layouts that make
-//!   sense for the machine's CPUs; CPU % and context switches per process from `wait4(2)`;
+//!   realtime at 1 kHz and 5 kHz, for the wait strategies and pinning layouts of the plan,
+//!   each several times interleaved with its loop-shaped floor (`adrc-bench floor-node`: the
+//!   same processes without the computation, recorded by the real monitor), as medians with
+//!   their spread and their ratios to the floor; CPU % and context switches per process over
+//!   one window;
 //! * the two-process critical path (plant side, controller side: `adrc-bench loop-peer`)
-//!   over iceoryx2 and over Unix domain sockets, per wait strategy, in the same run.
+//!   over iceoryx2 and over Unix domain sockets, alternating, per wait strategy.
 //!
 //! Writes `bench.json`, `bench.md`, one `.hgrm` per configuration and
 //! `latency_percentiles.png` into `--out`. `scripts/bench.sh` builds and runs it.
 
 mod bench;
 mod floor;
+mod floor_node;
 mod peer;
 mod plot;
 mod procset;
+mod repeats;
 mod report;
 mod transport;
 
@@ -40,6 +45,7 @@ fn main() -> ExitCode {
     let args = Args::parse();
     let result = match &args.command {
         Some(Command::LoopPeer(p)) => peer::run(p),
+        Some(Command::FloorNode(f)) => floor_node::run(f),
         Some(Command::Report { dir }) => rerender(dir),
         None => run_bench(&args.run),
     };
@@ -301,8 +307,10 @@ pub enum TransportArg {
 /// critical path over iceoryx2 vs Unix domain sockets, in one run. Writes bench.json,
 /// bench.md, latency_percentiles.png and one .hgrm per configuration into --out.
 ///
-/// The full run takes about ten minutes, --quick under one. Timing figures depend on what
-/// else runs on the machine: run it on an idle one.
+/// Every realtime and lockstep configuration runs 5 times (--quick: 3) interleaved with its
+/// loop-shaped floor; bench.md gives medians, spreads and the ratios to the floor. The full
+/// run takes about 30 minutes on 2 CPUs, --quick about 3. Timing figures depend on what else
+/// runs on the machine: run it on an idle one.
 #[derive(Debug, Parser)]
 #[command(version, args_conflicts_with_subcommands = true)]
 struct Args {
@@ -317,7 +325,7 @@ struct RunArgs {
     /// Output directory (default: runs/bench-UNIXTIME).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// A short run (under a minute): fewer configurations, 2 s each.
+    /// A short run (about 3 minutes): fewer configurations, 2 s each, 3 pairs with the floor.
     #[arg(long)]
     quick: bool,
     /// Directory of plant, controller, observer, monitor (default: this executable's).
@@ -329,9 +337,9 @@ struct RunArgs {
     /// Keep each run's ticks.csv and timing.csv (large) under DIR/runs/.
     #[arg(long)]
     keep_csv: bool,
-    /// Repeat a configuration up to N times while other work on the machine disturbs it
-    /// (uses more than 15 % of a CPU over the run, or 40 % in some second; default 2, with
-    /// --quick 1); the least disturbed attempt is kept.
+    /// Repeat a run up to N times while other work on the machine disturbs it (uses more
+    /// than 15 % of a CPU over the run, the hypervisor's steal included, or 40 % in some
+    /// second; default 2, with --quick 1); the least disturbed attempt is kept.
     #[arg(long, value_name = "N")]
     retries: Option<u32>,
     /// The configuration of the long "best" runs (`long-*-best`) instead of the sweep's best,
@@ -358,4 +366,8 @@ enum Command {
     /// One side of the two-process transport loop (started by the benchmark itself).
     #[command(hide = true)]
     LoopPeer(peer::PeerArgs),
+    /// One process of the loop-shaped floor: the plant's, controller's or observer's main with
+    /// the computation taken out (started by the benchmark itself, beside the real monitor).
+    #[command(hide = true)]
+    FloorNode(floor_node::FloorNodeArgs),
 }

@@ -29,6 +29,31 @@ const TAIL: usize = 15;
 pub struct RunGuard {
     sup: Supervisor,
     load: Option<LoadWatch>,
+    /// Per process: CPU time and context switches at [`RunGuard::mark_all`] (`None`: /proc
+    /// could not be read), and when.
+    window_start: Option<(std::time::Instant, Usages)>,
+    /// The CPU window, once closed by [`RunGuard::close_window`].
+    window: Option<CpuWindow>,
+}
+
+/// Per process: CPU time and context switches (`None`: unknown).
+type Usages = BTreeMap<String, Option<(Duration, u64)>>;
+
+/// Every process's CPU time and context switches over one window of wall time: from the
+/// plant's start (where the benchmark starts the run's clock) to the moment the benchmark saw
+/// the plant's exit, the loop's end (within its poll interval, 10 ms). A process that
+/// outlives the loop (controller, observer, monitor) is read from /proc at that moment, the
+/// plant from its `wait4` figures (it used nothing after its exit): so all share one window,
+/// and the shares add up to at most the machine.
+#[derive(Debug, Clone, Default)]
+pub struct CpuWindow {
+    /// The window's length, s.
+    pub seconds: f64,
+    /// Per process: user + system CPU time over the window, s (`None`: unknown, /proc could not
+    /// be read at one end).
+    pub cpu_s: BTreeMap<String, Option<f64>>,
+    /// Per process: voluntary + involuntary context switches over the window.
+    pub context_switches: BTreeMap<String, Option<u64>>,
 }
 
 /// Samples, about once a second while the run's processes all live, the CPU the rest of the
@@ -65,7 +90,11 @@ impl LoadWatch {
                 }
             }
         }
-        let busy = machine_busy();
+        // Steal counts as other work: the hypervisor ran someone else on our CPUs.
+        let times = read_proc_stat();
+        let busy = times
+            .as_ref()
+            .map_or(Duration::ZERO, |t| t.busy + t.steal_total());
         if let Some((t, b, o)) = self.last {
             let dt = now.duration_since(t).as_secs_f64();
             let foreign =
@@ -97,6 +126,8 @@ impl RunGuard {
         Ok(RunGuard {
             sup: Supervisor::new(prefix, dir, false)?,
             load: None,
+            window_start: None,
+            window: None,
         })
     }
 
@@ -170,6 +201,15 @@ impl RunGuard {
     /// the sampling of the other load on the machine.
     pub fn mark_all(&mut self) {
         self.sup.mark_all();
+        let start = self
+            .names()
+            .into_iter()
+            .map(|n| {
+                let usage = self.sup.pid(&n).and_then(crate::child::proc_usage);
+                (n, usage)
+            })
+            .collect();
+        self.window_start = Some((std::time::Instant::now(), start));
         let mut l = LoadWatch {
             pids: self.sup.pids(),
             last: None,
@@ -177,6 +217,55 @@ impl RunGuard {
         };
         l.sample();
         self.load = Some(l);
+    }
+
+    /// The names of the run's processes, from the pid files the supervisor keeps.
+    fn names(&self) -> Vec<String> {
+        ["plant", "controller", "observer", "monitor"]
+            .into_iter()
+            .filter(|n| self.sup.pid(n).is_some())
+            .map(str::to_string)
+            .collect()
+    }
+
+    /// Ends the CPU window now (call it as soon as the loop's last process, the plant, has
+    /// exited): reads every live process's usage from /proc, takes the ended ones' from their
+    /// exit. A /proc file that cannot be read makes that process's figure unknown.
+    pub fn close_window(&mut self) {
+        let Some((since, start)) = &self.window_start else {
+            return;
+        };
+        let seconds = since.elapsed().as_secs_f64();
+        let mut w = CpuWindow {
+            seconds,
+            ..CpuWindow::default()
+        };
+        for (name, at_start) in start {
+            let usage = match self.sup.ended(name) {
+                // Its wait4 figures count from the same mark.
+                Some(e) => Some((e.cpu, e.context_switches)),
+                None => match (
+                    self.sup.pid(name).and_then(crate::child::proc_usage),
+                    at_start,
+                ) {
+                    (Some((cpu, cs)), Some((cpu0, cs0))) => {
+                        Some((cpu.saturating_sub(*cpu0), cs.saturating_sub(*cs0)))
+                    }
+                    _ => None,
+                },
+            };
+            w.cpu_s
+                .insert(name.clone(), usage.map(|(c, _)| c.as_secs_f64()));
+            w.context_switches
+                .insert(name.clone(), usage.map(|(_, n)| n));
+        }
+        self.window = Some(w);
+    }
+
+    /// The CPU window closed by [`RunGuard::close_window`].
+    #[must_use]
+    pub fn window(&self) -> Option<CpuWindow> {
+        self.window.clone()
     }
 
     /// The highest other load seen in a one-second interval, % of one CPU.
@@ -197,45 +286,103 @@ impl RunGuard {
     }
 }
 
-/// CPU time the whole machine spent busy so far (user, nice, system, irq, softirq of all CPUs;
-/// not idle, iowait or steal), from /proc/stat.
-fn machine_busy() -> Duration {
-    let text = std::fs::read_to_string("/proc/stat").unwrap_or_default();
-    let Some(line) = text.lines().find(|l| l.starts_with("cpu ")) else {
-        return Duration::ZERO;
+/// What /proc/stat says about the machine's CPUs so far.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ProcStat {
+    /// Time all CPUs spent busy: user, nice, system, irq, softirq (not idle, iowait, steal).
+    pub busy: Duration,
+    /// Per CPU (`cpu0`, `cpu1`, …): time the hypervisor ran something else while the CPU had
+    /// work (steal).
+    pub steal: BTreeMap<String, Duration>,
+}
+
+impl ProcStat {
+    /// Steal over all CPUs.
+    #[must_use]
+    pub fn steal_total(&self) -> Duration {
+        self.steal.values().sum()
+    }
+}
+
+/// Parses /proc/stat's text (`clk_tck` ticks per second); `None` when it has no `cpu ` line.
+#[must_use]
+pub fn parse_proc_stat(text: &str, clk_tck: u64) -> Option<ProcStat> {
+    let fields = |line: &str| -> Vec<u64> {
+        line.split_whitespace()
+            .skip(1)
+            .map(|v| v.parse().unwrap_or(0))
+            .collect()
     };
-    let f: Vec<u64> = line
-        .split_whitespace()
-        .skip(1)
-        .map(|v| v.parse().unwrap_or(0))
-        .collect();
+    let ticks = |n: u64| Duration::from_nanos(n * 1_000_000_000 / clk_tck.max(1));
+    let total = text.lines().find(|l| l.starts_with("cpu "))?;
+    let f = fields(total);
     let busy: u64 = [0, 1, 2, 5, 6].iter().filter_map(|&i| f.get(i)).sum();
+    let mut steal = BTreeMap::new();
+    for line in text.lines() {
+        let Some(name) = line.split_whitespace().next() else {
+            continue;
+        };
+        if name.len() > 3 && name.starts_with("cpu") && name[3..].parse::<u32>().is_ok() {
+            // Kernels before 2.6.11 have no steal column: no steal.
+            let f = fields(line);
+            steal.insert(name.to_string(), ticks(f.get(7).copied().unwrap_or(0)));
+        }
+    }
+    Some(ProcStat {
+        busy: ticks(busy),
+        steal,
+    })
+}
+
+/// /proc/stat now; `None` when it cannot be read (the figures that need it are then unknown).
+fn read_proc_stat() -> Option<ProcStat> {
+    let text = std::fs::read_to_string("/proc/stat").ok()?;
     // SAFETY: sysconf has no preconditions.
     let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as u64;
-    Duration::from_nanos(busy * 1_000_000_000 / hz)
+    parse_proc_stat(&text, hz)
+}
+
+/// Steal per CPU between two readings over `wall_s`, % of that CPU.
+#[must_use]
+pub fn steal_percent(before: &ProcStat, after: &ProcStat, wall_s: f64) -> BTreeMap<String, f64> {
+    after
+        .steal
+        .iter()
+        .map(|(cpu, s)| {
+            let s0 = before.steal.get(cpu).copied().unwrap_or_default();
+            let pct = 100.0 * s.saturating_sub(s0).as_secs_f64() / wall_s.max(1e-3);
+            (cpu.clone(), pct)
+        })
+        .collect()
 }
 
 /// Measures the CPU the rest of the machine used while a run went on: the machine's busy time
 /// minus the run's processes', in % of one CPU.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct ForeignLoad {
-    busy: Duration,
+    stat: Option<ProcStat>,
     since: std::time::Instant,
 }
 
 impl ForeignLoad {
     fn start() -> ForeignLoad {
         ForeignLoad {
-            busy: machine_busy(),
+            stat: read_proc_stat(),
             since: std::time::Instant::now(),
         }
     }
 
-    fn percent(self, exits: &BTreeMap<String, Exit>) -> f64 {
+    /// The other work (% of one CPU) and the steal per CPU (% of that CPU) over the run; each
+    /// `None`/empty when /proc/stat could not be read.
+    fn measure(&self, exits: &BTreeMap<String, Exit>) -> (f64, Option<BTreeMap<String, f64>>) {
         let wall = self.since.elapsed().as_secs_f64().max(1e-3);
+        let (Some(before), Some(after)) = (&self.stat, read_proc_stat()) else {
+            return (0.0, None);
+        };
         let ours: f64 = exits.values().map(|e| e.cpu.as_secs_f64()).sum();
-        let busy = machine_busy().saturating_sub(self.busy).as_secs_f64();
-        (100.0 * (busy - ours) / wall).max(0.0)
+        let busy = after.busy.saturating_sub(before.busy).as_secs_f64();
+        let foreign = (100.0 * (busy - ours) / wall).max(0.0);
+        (foreign, Some(steal_percent(before, &after, wall)))
     }
 }
 
@@ -261,8 +408,22 @@ pub struct Measured {
     /// CPU the rest of the machine used meanwhile, % of one CPU (other work disturbing the
     /// figures).
     pub foreign_cpu_percent: f64,
-    /// The same in the worst one-second interval.
+    /// The same in the worst one-second interval, steal included.
     pub foreign_cpu_peak_percent: f64,
+    /// Steal per CPU over the run, % of that CPU (`None`: /proc/stat unreadable).
+    pub steal_percent: Option<BTreeMap<String, f64>>,
+    /// Every process's CPU over one window (`None`: not measured).
+    pub cpu_window: Option<CpuWindow>,
+}
+
+impl Measured {
+    /// Steal over all CPUs during the run, % of one CPU (0 when unknown).
+    #[must_use]
+    pub fn steal_total_percent(&self) -> f64 {
+        self.steal_percent
+            .as_ref()
+            .map_or(0.0, |s| s.values().sum())
+    }
 }
 
 /// Where the binaries are and how to call them.
@@ -291,10 +452,53 @@ impl Bins {
     }
 }
 
-/// Runs the four-process set with `config` (mode, period, horizon, waits and cores in it) on
-/// `prefix`, writing into `dir`; removes the big per-tick CSVs unless `keep_csv`.
+/// Which loop a four-process run is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoopKind {
+    /// The release binaries `plant`, `controller`, `observer`, `monitor`.
+    Adrc,
+    /// The loop-shaped floor: `adrc-bench floor-node` as plant, controller and observer, the
+    /// real `monitor` (see `floor_node.rs`).
+    Floor,
+}
+
+impl LoopKind {
+    /// Its name in bench.json (`kind`).
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            LoopKind::Adrc => "adrc",
+            LoopKind::Floor => "floor",
+        }
+    }
+}
+
+/// The process specs of a run of `kind`: the launcher's set; for the floor, plant, controller
+/// and observer are `adrc-bench floor-node --role ROLE` with the same common arguments.
+fn set_specs(bins: &Bins, run: &RunArgs, kind: LoopKind) -> Vec<Spec> {
+    let mut specs = ProcessSet::default().specs(&bins.dir, run, RestartPolicy::default());
+    if kind == LoopKind::Floor {
+        for spec in &mut specs {
+            let role = match spec.role {
+                Some(Role::Plant) => "plant",
+                Some(Role::Controller) => "controller",
+                Some(Role::Observer) => "observer",
+                Some(Role::Monitor) | None => continue,
+            };
+            let mut args: Vec<String> = vec!["floor-node".into(), "--role".into(), role.into()];
+            args.append(&mut spec.args);
+            spec.args = args;
+            spec.program.clone_from(&bins.me);
+        }
+    }
+    specs
+}
+
+/// Runs the four-process set of `kind` with `config` (mode, period, horizon, waits and cores
+/// in it) on `prefix`, writing into `dir`; removes the big per-tick CSVs unless `keep_csv`.
 pub fn run_set(
     bins: &Bins,
+    kind: LoopKind,
     config: &Config,
     prefix: &str,
     dir: &Path,
@@ -317,7 +521,7 @@ pub fn run_set(
         export: false,
     };
     let mut guard = RunGuard::new(prefix, dir)?;
-    for spec in ProcessSet::default().specs(&bins.dir, &run, RestartPolicy::default()) {
+    for spec in set_specs(bins, &run, kind) {
         // The plant is not waited for: its start is the run's; it starts after the launcher's
         // settle (a live node is not yet a connected port).
         let wait = spec.role != Some(Role::Plant);
@@ -334,12 +538,13 @@ pub fn run_set(
     // Lockstep is much faster than real time, but a pathological layout can be far slower.
     let timeout = horizon * 4 + Duration::from_secs(60);
     guard.expect_exit("plant", timeout)?;
+    guard.close_window();
     guard.expect_exit("monitor", Duration::from_secs(60))?;
     guard.terminate("controller")?;
     guard.terminate("observer")?;
     let exits = guard.exits();
     guard.finish()?;
-    let foreign_cpu_percent = load.percent(&exits);
+    let (foreign_cpu_percent, steal_percent) = load.measure(&exits);
     let foreign_cpu_peak_percent = guard.foreign_peak();
     let export = std::process::Command::new(bins.dir.join("adrc-log"))
         .args(["export", "--no-figures"])
@@ -429,6 +634,8 @@ pub fn run_set(
         extra,
         foreign_cpu_percent,
         foreign_cpu_peak_percent,
+        steal_percent,
+        cpu_window: guard.window(),
     })
 }
 
@@ -496,10 +703,11 @@ pub fn run_pair(bins: &Bins, spec: &PairSpec, prefix: &str, dir: &Path) -> Resul
     let load = ForeignLoad::start();
     let ticks_time = Duration::from_secs_f64(spec.period_s * spec.ticks as f64);
     guard.expect_exit("plant", ticks_time * 4 + Duration::from_secs(60))?;
+    guard.close_window();
     guard.expect_exit("controller", Duration::from_secs(30))?;
     let exits = guard.exits();
     guard.finish()?;
-    let foreign_cpu_percent = load.percent(&exits);
+    let (foreign_cpu_percent, steal_percent) = load.measure(&exits);
     let foreign_cpu_peak_percent = guard.foreign_peak();
 
     let path = dir.join(RESULT_FILE);
@@ -535,5 +743,72 @@ pub fn run_pair(bins: &Bins, spec: &PairSpec, prefix: &str, dir: &Path) -> Resul
         extra,
         foreign_cpu_percent,
         foreign_cpu_peak_percent,
+        steal_percent,
+        cpu_window: guard.window(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const STAT: &str = "cpu  100 5 50 1000 7 3 2 40 0 0\n\
+                        cpu0 60 5 30 500 3 2 1 10 0 0\n\
+                        cpu1 40 0 20 500 4 1 1 30 0 0\n\
+                        intr 12345\n";
+
+    #[test]
+    fn proc_stat_gives_busy_time_and_steal_per_cpu() {
+        let s = parse_proc_stat(STAT, 100).unwrap();
+        // user + nice + system + irq + softirq = 160 ticks of 10 ms.
+        assert_eq!(s.busy, Duration::from_millis(1600));
+        assert_eq!(s.steal["cpu0"], Duration::from_millis(100));
+        assert_eq!(s.steal["cpu1"], Duration::from_millis(300));
+        assert_eq!(s.steal_total(), Duration::from_millis(400));
+        // A second later cpu1 had 50 ticks more steal: 50 % of it.
+        let later = STAT.replace("cpu1 40 0 20 500 4 1 1 30", "cpu1 40 0 20 500 4 1 1 80");
+        let after = parse_proc_stat(&later, 100).unwrap();
+        let p = steal_percent(&s, &after, 1.0);
+        assert_eq!(p["cpu0"], 0.0);
+        assert!((p["cpu1"] - 50.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_proc_stat_without_cpus_or_steal_is_unknown_or_zero() {
+        assert_eq!(parse_proc_stat("", 100), None);
+        assert_eq!(parse_proc_stat("intr 1\n", 100), None);
+        // An old kernel's lines without a steal column: no steal, not an error.
+        let s = parse_proc_stat("cpu 1 2 3 4\ncpu0 1 2 3 4\n", 100).unwrap();
+        assert_eq!(s.steal["cpu0"], Duration::ZERO);
+    }
+
+    #[test]
+    fn the_floor_runs_the_bench_as_plant_controller_and_observer_beside_the_real_monitor() {
+        let bins = Bins {
+            dir: PathBuf::from("/bin-dir"),
+            me: PathBuf::from("/bench/adrc-bench"),
+        };
+        let run = RunArgs {
+            config: Some(PathBuf::from("c.toml")),
+            prefix: "p-1".into(),
+            mode: adrc_common::config::Mode::Realtime,
+            out: PathBuf::from("/out"),
+            law: None,
+            figures: false,
+            export: false,
+        };
+        let real = set_specs(&bins, &run, LoopKind::Adrc);
+        let floor = set_specs(&bins, &run, LoopKind::Floor);
+        assert_eq!(real.len(), 4);
+        for (r, f) in real.iter().zip(&floor) {
+            assert_eq!((&r.name, r.role), (&f.name, f.role));
+            if r.role == Some(Role::Monitor) {
+                assert_eq!((&r.program, &r.args), (&f.program, &f.args));
+            } else {
+                assert_eq!(f.program, bins.me);
+                assert_eq!(f.args[..3], ["floor-node", "--role", r.name.as_str()]);
+                assert_eq!(f.args[3..], r.args[..]);
+            }
+        }
+    }
 }

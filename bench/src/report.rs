@@ -8,6 +8,8 @@ use adrc_monitor::summary::LatencyNs;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+use crate::repeats::{end_to_end, FloorRatios, Spread, Stat};
+
 /// `bench.json`.
 pub const JSON_FILE: &str = "bench.json";
 /// `bench.md`.
@@ -78,6 +80,24 @@ pub struct Entry {
     /// Anything else measured (lost ticks, per-hop percentiles, the floor's parts).
     #[serde(skip_serializing_if = "BTreeMap::is_empty", default)]
     pub extra: BTreeMap<String, Value>,
+    /// `adrc` (the project's loop), `floor` (the loop-shaped floor, `adrc-bench floor-node`),
+    /// `computation` (the in-process floor).
+    #[serde(default = "adrc_kind")]
+    pub kind: String,
+    /// Over the repeats of a row: every figure's median with its min–max.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub spread: Option<Spread>,
+    /// A realtime or lockstep row of the loop: its ratios to its floor over the interleaved
+    /// pairs.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub floor_ratio: Option<FloorRatios>,
+    /// The runs this row is the median of, in the order they ran (each a row of its own).
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub repeats: Vec<Entry>,
+}
+
+fn adrc_kind() -> String {
+    "adrc".into()
 }
 
 impl Entry {
@@ -104,6 +124,10 @@ impl Entry {
             prefix: None,
             note: None,
             extra: BTreeMap::new(),
+            kind: adrc_kind(),
+            spread: None,
+            floor_ratio: None,
+            repeats: Vec::new(),
         }
     }
 
@@ -189,26 +213,77 @@ fn cs_per_tick(e: &Entry) -> String {
     }
 }
 
+/// `25.0 (21.0–30.1)`: a median in µs with the spread of its repeats, when it has any.
+fn cell_spread(median_ns: u64, s: Option<&Stat>) -> String {
+    match s {
+        Some(s) if s.n > 1 => format!(
+            "{} ({}–{})",
+            cell_us(median_ns),
+            cell_us(s.min.round() as u64),
+            cell_us(s.max.round() as u64)
+        ),
+        _ => cell_us(median_ns),
+    }
+}
+
+/// `1.05× (0.91–1.30)`, or `-`.
+fn cell_ratio(r: Option<&Stat>) -> String {
+    match r {
+        Some(r) if r.n > 1 => format!("{:.2}× ({:.2}–{:.2})", r.median, r.min, r.max),
+        Some(r) => format!("{:.2}×", r.median),
+        None => "-".into(),
+    }
+}
+
 fn lat_cells(e: &Entry) -> String {
-    match e.latency_ns {
+    let spread = |k: &str| e.spread.as_ref().and_then(|s| s.latency_ns.get(k));
+    let e2e_spread = |k: &str| e.spread.as_ref().and_then(|s| s.end_to_end_ns.get(k));
+    let lat = match e.latency_ns {
         Some(l) => format!(
             "{} | {} | {} | {} | {}",
             cell_us(l.p50),
             cell_us(l.p99),
-            cell_us(l.p999),
-            cell_us(l.p9999),
+            cell_spread(l.p999, spread("p999")),
+            cell_spread(l.p9999, spread("p9999")),
             cell_us(l.max)
         ),
         None => "- | - | - | - | -".to_string(),
+    };
+    let e2e = match end_to_end(e) {
+        Some(l) => format!(
+            "{} | {}",
+            cell_spread(l.p999, e2e_spread("p999")),
+            cell_spread(l.p9999, e2e_spread("p9999"))
+        ),
+        None => "- | -".to_string(),
+    };
+    format!("{lat} | {e2e}")
+}
+
+fn misses_cell(e: &Entry) -> String {
+    match e.spread.as_ref().and_then(|s| s.deadline_misses) {
+        Some(s) if s.n > 1 && s.min < s.max => {
+            format!("{} ({:.0}–{:.0})", e.deadline_misses, s.min, s.max)
+        }
+        _ => e.deadline_misses.to_string(),
     }
+}
+
+fn repeats_cell(e: &Entry) -> String {
+    e.spread
+        .as_ref()
+        .map_or("1".to_string(), |s| s.repeats.to_string())
 }
 
 fn table(out: &mut String, entries: &[&Entry]) {
     out.push_str(
-        "| configuration | wait | pinning | rate | ticks | p50 µs | p99 µs | p99.9 µs | p99.99 µs \
-         | max µs | misses | ticks/s | CPU % total (P/C/O/M) | ctx sw/tick |\n",
+        "| configuration | loop | wait | pinning | rate | runs | ticks | p50 µs | p99 µs | p99.9 µs \
+         | p99.99 µs | max µs | e2e p99.9 µs | e2e p99.99 µs | misses | ticks/s \
+         | CPU % total (P/C/O/M) | ctx sw/tick |\n",
     );
-    out.push_str("|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    out.push_str(
+        "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
     for e in entries {
         let note = e
             .note
@@ -216,19 +291,63 @@ fn table(out: &mut String, entries: &[&Entry]) {
             .map_or(String::new(), |n| format!(" ({n})"));
         let _ = writeln!(
             out,
-            "| `{}`{note} | {} | {} | {} | {} | {} | {} | {:.0} | {} | {} |",
+            "| `{}`{note} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0} | {} | {} |",
             e.name,
+            e.kind,
             e.wait,
             e.pinning,
             rate(e),
+            repeats_cell(e),
             e.ticks,
             lat_cells(e),
-            e.deadline_misses,
+            misses_cell(e),
             e.tick_rate_hz,
             cpu_cell(e),
             cs_per_tick(e),
         );
     }
+}
+
+/// Every row of the loop with a floor: its ratios to it, medians over the interleaved pairs
+/// with their spread.
+fn ratio_table(out: &mut String, entries: &[Entry]) {
+    let rows: Vec<&Entry> = entries.iter().filter(|e| e.floor_ratio.is_some()).collect();
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(out, "## Ratios to the floor\n");
+    out.push_str(
+        "Each figure of the loop ÷ the same figure of its loop-shaped floor (the same four \
+         processes, transport, waits, pinning and monitor, without the computation), run by run \
+         over the interleaved pairs (floor, loop, floor, loop, …): the median ratio, and the \
+         smallest and largest of the pairs' ratios. Loop latency: State published → Torque \
+         received; end-to-end (e2e): the tick's due time → Torque received, every tick.\n\n",
+    );
+    out.push_str(
+        "| configuration | pairs | p99.9 ÷ floor | p99.99 ÷ floor | e2e p99.9 ÷ floor \
+         | e2e p99.99 ÷ floor | ticks/s ÷ floor | misses (floor) |\n",
+    );
+    out.push_str("|---|---:|---:|---:|---:|---:|---:|---:|\n");
+    for e in rows {
+        let r = e.floor_ratio.as_ref().expect("filtered");
+        let floor_misses = entries
+            .iter()
+            .find(|f| f.name == r.floor)
+            .map_or("-".to_string(), |f| f.deadline_misses.to_string());
+        let _ = writeln!(
+            out,
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} ({floor_misses}) |",
+            e.name,
+            r.pairs,
+            cell_ratio(r.latency_p999.as_ref()),
+            cell_ratio(r.latency_p9999.as_ref()),
+            cell_ratio(r.end_to_end_p999.as_ref()),
+            cell_ratio(r.end_to_end_p9999.as_ref()),
+            cell_ratio(r.tick_rate.as_ref()),
+            e.deadline_misses,
+        );
+    }
+    out.push('\n');
 }
 
 /// The transport comparison: iceoryx2 and UDS side by side per (mode, wait, pinning).
@@ -294,17 +413,137 @@ fn transport_table(out: &mut String, entries: &[Entry]) {
     }
 }
 
+/// The issue's goals against the floor (issue 11, "Must show"): the default at 1 kHz for 60 s
+/// and at 5 kHz for 10 s, judged on the medians over the interleaved pairs. Without the long
+/// runs (`--quick`, `--only`) the same figures of the default's sweep row are shown, not
+/// judged: the goals name the long runs.
+fn floor_goals(out: &mut String, entries: &[Entry]) {
+    let (dwait, dpin) = crate::bench::default_label();
+    let is_default = |e: &&Entry| e.kind == "adrc" && e.wait == dwait && e.pinning == dpin;
+    let floor_of = |e: &Entry| {
+        e.floor_ratio
+            .as_ref()
+            .and_then(|r| entries.iter().find(|f| f.name == r.floor))
+    };
+    for (rate, seconds, sweep) in [
+        (1000.0, 60.0, group::SWEEP_1K),
+        (crate::bench::HIGH_RATE_HZ, 10.0, group::SWEEP_HI),
+    ] {
+        let long = entries.iter().filter(is_default).find(|e| {
+            e.group == group::LONG && e.rate_hz == Some(rate) && e.duration_s >= seconds - 1.0
+        });
+        let (row, judged) = match long {
+            Some(e) => (Some(e), true),
+            None => (
+                entries
+                    .iter()
+                    .filter(is_default)
+                    .find(|e| e.group == sweep && e.rate_hz == Some(rate)),
+                false,
+            ),
+        };
+        let Some(e) = row else { continue };
+        let Some(r) = &e.floor_ratio else { continue };
+        let khz = rate / 1000.0;
+        let verdict = |ok: Option<bool>| match (judged, ok) {
+            (false, _) => "not judged".to_string(),
+            (true, None) => "not measured".to_string(),
+            (true, Some(ok)) => met(ok).to_string(),
+        };
+        let whence = if judged {
+            format!("`{}`, {} pairs", e.name, r.pairs)
+        } else {
+            format!(
+                "no {seconds:.0} s run in this benchmark (`--quick` or `--only`); indicative, \
+                 from the {:.0} s sweep row `{}`, {} pairs",
+                e.duration_s, e.name, r.pairs
+            )
+        };
+        let enough = r.pairs >= if rate == 1000.0 { 3 } else { 1 };
+        let mut goals: Vec<(&str, f64, Option<&Stat>)> = vec![(
+            "p99.9",
+            if rate == 1000.0 { 1.2 } else { 1.5 },
+            r.latency_p999.as_ref(),
+        )];
+        if rate == 1000.0 {
+            goals.push(("p99.99", 1.5, r.latency_p9999.as_ref()));
+        }
+        for (what, limit, stat) in goals {
+            let e2e = if what == "p99.9" {
+                r.end_to_end_p999.as_ref()
+            } else {
+                r.end_to_end_p9999.as_ref()
+            };
+            let _ = writeln!(
+                out,
+                "- realtime {khz} kHz, {seconds:.0} s, the default: median loop-latency {what} ≤ \
+                 {limit}× the floor's: **{}** — {} ({whence}; end-to-end {what}: {})",
+                verdict(stat.map(|s| enough && s.median <= limit)),
+                cell_ratio(stat),
+                cell_ratio(e2e),
+            );
+        }
+        if rate == 1000.0 {
+            if let Some(f) = floor_of(e) {
+                let ok = e.deadline_misses <= f.deadline_misses + 1;
+                let _ = writeln!(
+                    out,
+                    "- realtime 1 kHz, {seconds:.0} s, the default: deadline misses ≤ the \
+                     floor's + 1: **{}** — median {} against the floor's {} ({whence})",
+                    verdict(Some(enough && ok)),
+                    misses_cell(e),
+                    misses_cell(f),
+                );
+            }
+        }
+    }
+}
+
+/// `scheduled` at 1 kHz against the polling default of the same sweep (issue 11): total CPU
+/// ≤ 30 % (of 100 × the CPUs) with a median p99 ≤ 1.5× the default's.
+fn scheduled_goal(out: &mut String, entries: &[Entry]) {
+    let (dwait, dpin) = crate::bench::default_label();
+    let row = |wait: &str| {
+        entries.iter().find(|e| {
+            e.group == group::SWEEP_1K && e.kind == "adrc" && e.wait == wait && e.pinning == dpin
+        })
+    };
+    let (Some(s), Some(d)) = (row("scheduled"), row(&dwait)) else {
+        return;
+    };
+    if s.name == d.name {
+        return;
+    }
+    let (Some(ls), Some(ld)) = (s.latency_ns, d.latency_ns) else {
+        return;
+    };
+    let cpu = s.cpu_percent.get("total").copied().unwrap_or(f64::INFINITY);
+    let ratio = ls.p99 as f64 / ld.p99.max(1) as f64;
+    let _ = writeln!(
+        out,
+        "- `scheduled` at 1 kHz: total CPU ≤ 30 % with median p99 ≤ 1.5× the polling default's: \
+         **{}** — `{}`: CPU {cpu:.0} % (the default {:.0} %), p99 {} µs against {} µs ({ratio:.2}×)",
+        met(cpu <= 30.0 && ratio <= 1.5),
+        s.name,
+        d.cpu_percent.get("total").copied().unwrap_or(0.0),
+        cell_us(ls.p99),
+        cell_us(ld.p99),
+    );
+}
+
 /// The issue's goals, judged from the entries.
 fn goals(out: &mut String, entries: &[Entry]) {
     let _ = writeln!(out, "## Goals\n");
+    floor_goals(out, entries);
+    scheduled_goal(out, entries);
     let best_lockstep = entries
         .iter()
-        .filter(|e| e.group == group::LOCKSTEP && e.note.is_none())
+        .filter(|e| e.group == group::LOCKSTEP && e.kind == "adrc" && e.note.is_none())
         .max_by(|a, b| a.tick_rate_hz.total_cmp(&b.tick_rate_hz));
     if let Some(e) = best_lockstep {
         let _ = writeln!(
             out,
-            "- lockstep ≥ 100 000 closed-loop ticks/s: **{}** — best {:.0} ticks/s (`{}`)",
+            "- lockstep ≥ 100 000 closed-loop ticks/s: **{}** — best median {:.0} ticks/s (`{}`)",
             met(e.tick_rate_hz >= 100_000.0),
             e.tick_rate_hz,
             e.name
@@ -312,14 +551,14 @@ fn goals(out: &mut String, entries: &[Entry]) {
     }
     let long: Vec<&Entry> = entries
         .iter()
-        .filter(|e| e.group == group::LONG && e.rate_hz == Some(1000.0))
+        .filter(|e| e.group == group::LONG && e.kind == "adrc" && e.rate_hz == Some(1000.0))
         .collect();
     for e in long {
         if let Some(l) = e.latency_ns {
             let _ = writeln!(
                 out,
                 "- realtime 1 kHz, p99.9 ≤ 20 µs and no deadline miss over {:.0} s: **{}** — \
-                 `{}`: p99.9 {} µs, {} misses",
+                 `{}`: median p99.9 {} µs, {} misses",
                 e.duration_s,
                 met(l.p999 <= 20_000 && e.deadline_misses == 0 && e.duration_s >= 59.0),
                 e.name,
@@ -396,12 +635,23 @@ pub fn markdown(entries: &[Entry], machine: &str, command: &str) -> String {
     let _ = writeln!(out, "Machine: {machine}  \nCommand: `{command}`\n");
     out.push_str(
         "Loop latency: State(k) published → Torque(k) received by the plant (two hops and the \
-         controller's law). CPU %: user + system time of each process from the run's start (the \
-         plant's start) to its exit, in % of that wall time (100 = one CPU busy); total = their \
-         sum; P/C/O/M = plant/controller/observer/monitor. Context switches: voluntary + \
-         involuntary, all processes, per tick.\n\n",
+         controller's law); end-to-end (e2e): the tick's due time → Torque(k) received, every \
+         tick counted (misses at their late arrival or the deadline, slips back-filled). Each \
+         realtime and lockstep configuration ran several times interleaved with its floor \
+         (`loop` = `floor`: the same four processes, transport, waits and pinning, with the \
+         real monitor, and no computation); the transport loop alternated iceoryx2 and sockets. \
+         A row is the median of its runs (`runs`), with the min–max of the runs in brackets; \
+         its runs are under `repeats` in bench.json. CPU %: user + system time of each process \
+         over one window for all of them, from the plant's start to the loop's end (the \
+         plant's exit; the others read from /proc/PID/stat at that moment), in % of that window \
+         (100 = one CPU busy); each process's median, total = their sum; P/C/O/M = \
+         plant/controller/observer/monitor. Context switches: voluntary + involuntary, all \
+         processes, per tick, over the same window. A run is *disturbed* when other work, the \
+         hypervisor's steal included (/proc/stat, per CPU), used more than 15 % of a CPU over \
+         it or 40 % in some second.\n\n",
     );
     goals(&mut out, entries);
+    ratio_table(&mut out, entries);
     let sections = [
         (
             group::FLOOR,
@@ -469,7 +719,84 @@ mod tests {
             prefix: None,
             note: None,
             extra: BTreeMap::new(),
+            kind: "adrc".into(),
+            spread: None,
+            floor_ratio: None,
+            repeats: Vec::new(),
         }
+    }
+
+    /// A realtime row of the default and its floor, `pairs` runs each, the loop's p99.9 `k`
+    /// times the floor's in every pair.
+    fn with_floor(g: &str, rate_hz: f64, seconds: f64, k: u64, misses: u64) -> Vec<Entry> {
+        let mut floor_runs = Vec::new();
+        let mut real_runs = Vec::new();
+        for i in 0..3 {
+            let mut f = entry(&format!("f.r{i}"), g, "iceoryx2", 10_000 + 1000 * i);
+            f.rate_hz = Some(rate_hz);
+            f.duration_s = seconds;
+            f.kind = "floor".into();
+            let mut r = entry(&format!("a.r{i}"), g, "iceoryx2", (10_000 + 1000 * i) * k);
+            r.rate_hz = Some(rate_hz);
+            r.duration_s = seconds;
+            r.deadline_misses = misses;
+            floor_runs.push(f);
+            real_runs.push(r);
+        }
+        let ratios = crate::repeats::floor_ratios("row-floor", &real_runs, &floor_runs);
+        let floor = crate::repeats::aggregate("row-floor", floor_runs);
+        let mut real = crate::repeats::aggregate("row", real_runs);
+        real.floor_ratio = Some(ratios);
+        vec![floor, real]
+    }
+
+    #[test]
+    fn the_floor_goals_are_judged_on_the_long_runs_only() {
+        let md = markdown(
+            &with_floor(group::LONG, 1000.0, 60.0, 1, 1),
+            "test",
+            "adrc-bench",
+        );
+        assert!(
+            md.contains(
+                "median loop-latency p99.9 ≤ 1.2× the floor's: **met** — 1.00× (1.00–1.00)"
+            ),
+            "{md}"
+        );
+        assert!(md.contains("p99.99 ≤ 1.5× the floor's: **met**"), "{md}");
+        assert!(
+            md.contains(
+                "deadline misses ≤ the floor's + 1: **met** — median 1 against the floor's 0"
+            ),
+            "{md}"
+        );
+        assert!(md.contains("| `row` | 3 | 1.00× (1.00–1.00) |"), "{md}");
+        // Twice the floor's tail, two misses more: not met.
+        let md = markdown(
+            &with_floor(group::LONG, 1000.0, 60.0, 2, 2),
+            "test",
+            "adrc-bench",
+        );
+        assert!(
+            md.contains("p99.9 ≤ 1.2× the floor's: **not met** — 2.00×"),
+            "{md}"
+        );
+        assert!(md.contains("floor's + 1: **not met**"), "{md}");
+        // From a sweep row: shown, not judged.
+        let md = markdown(
+            &with_floor(group::SWEEP_HI, 5000.0, 2.0, 1, 0),
+            "test",
+            "adrc-bench",
+        );
+        assert!(
+            md.contains(
+                "5 kHz, 10 s, the default: median loop-latency p99.9 ≤ 1.5× the floor's: \
+                         **not judged**"
+            ),
+            "{md}"
+        );
+        // The p99.9 cell carries the spread of the runs.
+        assert!(md.contains("| 22.0 (20.0–24.0) |"), "{md}");
     }
 
     #[test]

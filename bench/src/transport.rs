@@ -303,10 +303,12 @@ impl<Out: Wire, In: Wire> Endpoint<Out, In> for Uds<Out, In> {
             };
             match wait {
                 WaitStrategy::Spin => std::hint::spin_loop(),
-                WaitStrategy::Yield => yield_now(),
                 WaitStrategy::Block | WaitStrategy::Hybrid => {
                     self.block((deadline_ns - now).min(MAX_BLOCK_NS))?
                 }
+                // `scheduled` polls after sleeping to its input's due time; this loop has no
+                // schedule to learn, so it polls from the start, as `yield`.
+                WaitStrategy::Yield | WaitStrategy::Scheduled => yield_now(),
             }
         }
     }

@@ -3,13 +3,16 @@
 //! its figures must be what a run of that length implies.
 //!
 //! Latency is never judged (the machine is a noisy shared VM). What is checked is what the
-//! run's own records imply: every configuration ran all its ticks (the count is exact, set by
-//! the quick plan); a realtime run kept its rate to 1 % between its first and last tick, once
-//! the time its plant lost to schedule slips (stalls it re-anchored after, each in its log) is
-//! taken out; no process used more CPU than the machine has; the percentiles of bench.json are
-//! ordered and are those of its histogram file, whose sample count is the run's ticks less the
-//! misses. The benchmark runs with `--retries 0`, so that every figure of bench.json comes from
-//! the one attempt whose summary and logs are on disk. It starts the release binaries from
+//! run's own records imply: every run ran all its ticks (the count is exact, set by the quick
+//! plan); a realtime run kept its rate to 1 % between its first and last tick, once the time
+//! its plant lost to schedule slips (stalls it re-anchored after, each in its log) is taken
+//! out; no process used more CPU than the machine has; the percentiles of each run are ordered
+//! and are those of its histogram file, whose sample count is the run's ticks less the misses.
+//! Each row is the median of its runs (`repeats`, at least [`REPEATS`]), interleaved with its
+//! loop-shaped floor (a row of its own), and every realtime and lockstep row of the loop
+//! carries its ratios to that floor, which are the medians of the pairs' ratios computed here
+//! again from the runs. The benchmark runs with `--retries 0`, so that every figure of
+//! bench.json comes from the one attempt whose summary and logs are on disk. It starts the release binaries from
 //! `target/release` (or `ADRC_BIN_DIR`): run `scripts/test.sh`, which builds them first.
 
 mod support;
@@ -24,17 +27,21 @@ use std::time::Duration;
 use serde_json::Value;
 use support::{bin, bin_dir, describe, leftover_files, read_json, workspace_dir, Run};
 
-/// Watchdog of the quick run (it takes well under a minute on an idle 2-core machine).
-const QUICK_TIMEOUT: Duration = Duration::from_secs(300);
+/// Watchdog of the quick run (about two minutes on an idle 2-core machine: ~60 runs of 1–2 s,
+/// each started, settled and exported; twice that beside a build).
+const QUICK_TIMEOUT: Duration = Duration::from_secs(600);
+
+/// Runs per row in the quick plan (`REPEATS_QUICK` in bench/src/bench.rs): the issue asks for
+/// at least 3.
+const REPEATS: usize = 3;
 
 /// The quick plan (`adrc-bench --quick`, bench/src/bench.rs `plan`), as this test expects it:
 /// the in-process floor's ticks,
 const FLOOR_TICKS: u64 = 20_000;
 /// the four-process lockstep runs' ticks after tick 0 (a 20 s horizon at 1 ms),
 const LOCKSTEP_TICKS: u64 = 20_000;
-/// a realtime four-process run's length, s (a pathological layout's is shorter),
+/// a realtime four-process run's length, s,
 const REALTIME_S: f64 = 2.0;
-const PATHOLOGICAL_S: f64 = 1.0;
 /// the two-process loop's ticks after tick 0, paced at 1 kHz and free-running.
 const PAIR_PACED_TICKS: u64 = 1_000;
 const PAIR_FREE_TICKS: u64 = 5_000;
@@ -219,9 +226,12 @@ fn quick_benchmark_writes_every_output_and_leaves_nothing_behind() {
         describe(status)
     );
 
-    // One progress line per configuration.
+    // One result line per row: `[i/N] = NAME: figures`.
     let text = &log;
-    let progress = text.lines().filter(|l| l.starts_with('[')).count();
+    let progress = text
+        .lines()
+        .filter(|l| l.starts_with('[') && l.contains("] = "))
+        .count();
 
     let json = out.join("bench.json");
     let entries = read_json(&json);
@@ -257,11 +267,13 @@ fn quick_benchmark_writes_every_output_and_leaves_nothing_behind() {
     let clk_tck = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
     assert!(clk_tck > 0, "sysconf(_SC_CLK_TCK) = {clk_tck}");
     for e in entries {
-        check_entry(e, &out, ncpus, clk_tck as f64);
+        check_row(e, entries, &out, ncpus, clk_tck as f64);
     }
     let md = fs::read_to_string(out.join("bench.md")).expect("bench.md");
     assert!(
-        md.contains("| configuration |") && md.contains("## Goals"),
+        md.contains("| configuration |")
+            && md.contains("## Goals")
+            && md.contains("## Ratios to the floor"),
         "{md}"
     );
     let png = fs::read(out.join("latency_percentiles.png")).expect("the chart");
@@ -271,7 +283,7 @@ fn quick_benchmark_writes_every_output_and_leaves_nothing_behind() {
     );
 
     // Nothing left in shared memory, for any run of the benchmark.
-    for e in entries {
+    for e in entries.iter().flat_map(runs_of) {
         if let Some(prefix) = e["prefix"].as_str() {
             let left = leftover_files(prefix);
             assert!(left.is_empty(), "files of prefix {prefix} left: {left:#?}");
@@ -282,8 +294,175 @@ fn quick_benchmark_writes_every_output_and_leaves_nothing_behind() {
     run.finish();
 }
 
-/// Everything one entry of bench.json claims that its own raw data can confirm.
-fn check_entry(e: &Value, out: &Path, ncpus: f64, clk_tck: f64) {
+/// The runs of a row (`repeats`), or the row itself when it is one run (the in-process floor).
+fn runs_of(e: &Value) -> Vec<&Value> {
+    match e["repeats"].as_array() {
+        Some(r) if !r.is_empty() => r.iter().collect(),
+        _ => vec![e],
+    }
+}
+
+/// The median of `v` (of an even count: the mean of the two middle values), as bench.json
+/// computes it.
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    assert!(n > 0, "a median of nothing");
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// Within this relative error, two figures are the same number (JSON round trips of f64).
+const SAME: f64 = 1e-9;
+
+fn same(a: f64, b: f64) -> bool {
+    (a - b).abs() <= SAME * a.abs().max(b.abs()).max(1.0)
+}
+
+/// `{median, min, max, n}` of bench.json against the values it summarises.
+fn check_stat(name: &str, what: &str, stat: &Value, values: &[f64]) {
+    assert!(!values.is_empty(), "{name}: {what}: no values");
+    let m = median(values);
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    for (key, want) in [("median", m), ("min", lo), ("max", hi)] {
+        let got = num(stat, key);
+        assert!(
+            same(got, want),
+            "{name}: {what}.{key} = {got}, from the runs {want}"
+        );
+    }
+    assert_eq!(count(stat, "n") as usize, values.len(), "{name}: {what}.n");
+}
+
+/// A row: each of its runs as its raw data confirms it; the row the medians of its runs; a
+/// loop row's ratios those of its pairs with its floor's runs.
+fn check_row(e: &Value, all: &[Value], out: &Path, ncpus: f64, clk_tck: f64) {
+    let name = e["name"].as_str().expect("a name");
+    let runs = runs_of(e);
+    for r in &runs {
+        check_run(r, out, ncpus, clk_tck);
+    }
+    let group = e["group"].as_str().unwrap_or_default();
+    if group == "floor" {
+        assert!(e.get("repeats").is_none(), "{name}: one in-process run");
+        return;
+    }
+    assert!(
+        runs.len() >= REPEATS,
+        "{name}: {} runs, the quick plan has {REPEATS}",
+        runs.len()
+    );
+    // The row's figures are the runs' medians.
+    for k in ["p50", "p99", "p999", "p9999", "max"] {
+        let v: Vec<f64> = runs.iter().map(|r| num(&r["latency_ns"], k)).collect();
+        assert_eq!(
+            num(&e["latency_ns"], k),
+            median(&v).round(),
+            "{name}: latency_ns.{k} is not the median of {v:?}"
+        );
+        check_stat(
+            name,
+            &format!("spread.latency_ns.{k}"),
+            &e["spread"]["latency_ns"][k],
+            &v,
+        );
+    }
+    let misses: Vec<f64> = runs.iter().map(|r| num(r, "deadline_misses")).collect();
+    assert_eq!(
+        num(e, "deadline_misses"),
+        median(&misses).round(),
+        "{name}: misses"
+    );
+    check_stat(
+        name,
+        "spread.deadline_misses",
+        &e["spread"]["deadline_misses"],
+        &misses,
+    );
+    let rates: Vec<f64> = runs.iter().map(|r| num(r, "tick_rate_hz")).collect();
+    assert!(
+        same(num(e, "tick_rate_hz"), median(&rates)),
+        "{name}: tick rate"
+    );
+    assert_eq!(
+        count(&e["spread"], "repeats") as usize,
+        runs.len(),
+        "{name}: spread.repeats"
+    );
+
+    let kind = e["kind"].as_str().unwrap_or_default();
+    let looped = matches!(
+        group,
+        "lockstep" | "realtime-1khz-sweep" | "realtime-5khz-sweep" | "realtime-long"
+    );
+    if !(looped && kind == "adrc") {
+        assert!(
+            e.get("floor_ratio").is_none(),
+            "{name}: a ratio on a row without a floor"
+        );
+        return;
+    }
+    // Every realtime and lockstep row of the loop: its ratios to its floor, pair by pair.
+    let r = &e["floor_ratio"];
+    assert!(r.is_object(), "{name}: no floor_ratio");
+    let floor_name = r["floor"].as_str().expect("floor_ratio.floor");
+    let floor = all
+        .iter()
+        .find(|f| f["name"] == floor_name)
+        .unwrap_or_else(|| panic!("{name}: its floor {floor_name} is not a row"));
+    assert_eq!(floor["kind"], "floor", "{name}: {floor_name}");
+    for key in ["group", "mode", "wait", "pinning", "rate_hz", "ticks"] {
+        assert_eq!(floor[key], e[key], "{name}: the floor's {key}");
+    }
+    let floor_runs = runs_of(floor);
+    assert_eq!(floor_runs.len(), runs.len(), "{name}: pairs");
+    assert_eq!(
+        count(r, "pairs") as usize,
+        runs.len(),
+        "{name}: floor_ratio.pairs"
+    );
+    let e2e = |x: &Value, k: &str| x["extra"]["end_to_end_ns"]["latency"][k].as_f64();
+    let lat = |x: &Value, k: &str| x["latency_ns"][k].as_f64();
+    type Get = fn(&Value, &str) -> Option<f64>;
+    let mut ratios: Vec<(&str, Get, &str)> = vec![
+        ("latency_p999", lat, "p999"),
+        ("latency_p9999", lat, "p9999"),
+    ];
+    if e["mode"] == "realtime" {
+        ratios.push(("end_to_end_p999", e2e, "p999"));
+        ratios.push(("end_to_end_p9999", e2e, "p9999"));
+    }
+    for (key, get, k) in ratios {
+        let v: Vec<f64> = runs
+            .iter()
+            .zip(&floor_runs)
+            .filter_map(|(a, f)| match (get(a, k), get(f, k)) {
+                (Some(a), Some(f)) if f > 0.0 => Some(a / f),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(
+            v.len(),
+            runs.len(),
+            "{name}: {key}: a pair without the figure"
+        );
+        check_stat(name, &format!("floor_ratio.{key}"), &r[key], &v);
+    }
+    let v: Vec<f64> = runs
+        .iter()
+        .zip(&floor_runs)
+        .map(|(a, f)| num(a, "tick_rate_hz") / num(f, "tick_rate_hz"))
+        .collect();
+    check_stat(name, "floor_ratio.tick_rate", &r["tick_rate"], &v);
+}
+
+/// Everything one run of bench.json claims that its own raw data can confirm.
+fn check_run(e: &Value, out: &Path, ncpus: f64, clk_tck: f64) {
     let name = e["name"].as_str().expect("a name");
     for key in [
         "transport",
@@ -326,12 +505,23 @@ fn check_entry(e: &Value, out: &Path, ncpus: f64, clk_tck: f64) {
     );
     // Ticks: exactly what the quick plan asks for; samples in the histogram: the ticks that
     // had a latency.
-    let pathological = e["note"]
-        .as_str()
-        .is_some_and(|n| n.contains("pathological"));
     let hgrm_path = out.join(e["hgrm"].as_str().expect("an hgrm file name"));
     let h = read_hgrm(&hgrm_path);
-    let run_dir = out.join("runs").join(name);
+    let run_dir = out.join(extra["run_dir"].as_str().unwrap_or_default());
+    if transport != Some("in-process") {
+        // One CPU window for all processes, read from /proc (known on Linux).
+        let w = &extra["cpu_window"];
+        assert!(num(w, "seconds") > 0.0, "{name}: cpu_window {w}");
+        assert_eq!(
+            w["unknown"],
+            serde_json::json!([]),
+            "{name}: cpu_window {w}"
+        );
+        assert!(
+            extra.get("steal_percent").is_some(),
+            "{name}: no steal_percent"
+        );
+    }
     let group = e["group"].as_str();
     match (group, mode) {
         (Some("floor"), _) => {
@@ -352,12 +542,7 @@ fn check_entry(e: &Value, out: &Path, ncpus: f64, clk_tck: f64) {
         }
         (Some("realtime-1khz-sweep" | "realtime-5khz-sweep"), Some("realtime")) => {
             let asked = num(e, "rate_hz");
-            let secs = if pathological {
-                PATHOLOGICAL_S
-            } else {
-                REALTIME_S
-            };
-            let n = (secs * asked).round() as u64;
+            let n = (REALTIME_S * asked).round() as u64;
             let lost = extra_count("lost_ticks").expect("lost_ticks");
             assert_eq!(
                 ticks + lost,
