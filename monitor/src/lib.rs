@@ -19,6 +19,8 @@
 //! * [`summary`]: the run summary (`summary.json`), with the torque-bound checks;
 //! * [`status`]: the live status line and the end-of-run report;
 //! * [`faults`]: fault detection, losses and recoveries of the processes;
+//! * [`noise`]: what the machine did to the run (steal, interrupts, involuntary context
+//!   switches, run-queue wait, from `/proc`), sampled beside the drain loop;
 //! * [`handover`]: what a monitor leaves for the one continuing its run (`monitor-state.json`);
 //! * [`output`]: `config.toml` and `summary.json`, written whole.
 //!
@@ -37,6 +39,7 @@ pub mod handover;
 pub mod histograms;
 pub mod ise;
 pub mod latency;
+pub mod noise;
 pub mod output;
 pub mod record;
 pub mod recorder;
