@@ -11,6 +11,9 @@
 //!     on the wall clock and on the nodes' liveness, which the log does not hold; only the
 //!     run counters in it come from the replay. Without the file (or when it cannot be read)
 //!     the replay's own fault detector, fed by the data alone, gives them, with a warning;
+//!   - its `noise`, the monitor's noise record (`noise-samples.csv`, [`adrc_monitor::noise`])
+//!     over the replayed ticks, when the run directory has one: the samples of the machine are
+//!     not in the log; without the file `noise` is left out;
 //!   - for an in-process log, the fields `sim` has always written (those of
 //!     [`SummaryBuilder`](adrc_monitor::summary::SummaryBuilder)) and none of the monitor's
 //!     (`latency_ns`, `mode`, timing, faults, ...), so nothing downstream of `sim` changes;
@@ -24,6 +27,8 @@ use std::path::{Path, PathBuf};
 use adrc_figures::FigureError;
 use adrc_monitor::faults::{FaultDetector, Faults, RunCounters};
 use adrc_monitor::handover::{Handover, STATE_FILE};
+use adrc_monitor::noise::analysis::{analyse, NoiseSummary, TickSpan};
+use adrc_monitor::noise::file::{self as noise_file, NOISE_FILE};
 use adrc_monitor::output::{write_summary, SUMMARY_FILE};
 use adrc_monitor::summary::Summary;
 
@@ -182,10 +187,70 @@ fn summarise(dir: &Path, replay: &Replay) -> (Summary, Vec<String>) {
             )),
         ),
     };
-    (
-        summary_with_faults(replay, summary, handover.as_ref()),
-        warning.into_iter().collect(),
-    )
+    let mut summary = summary_with_faults(replay, summary, handover.as_ref());
+    let mut warnings: Vec<String> = warning.into_iter().collect();
+    summary.noise = noise_of(dir, replay, &mut warnings);
+    (summary, warnings)
+}
+
+/// The noise record of `dir` over the ticks of `replay`; None (left out of the summary) when
+/// there is no record or too little of it, with a warning when it could not be read or had
+/// damaged lines.
+fn noise_of(dir: &Path, replay: &Replay, warnings: &mut Vec<String>) -> Option<NoiseSummary> {
+    let parsed = match noise_file::read(dir) {
+        Ok(Some(p)) => p,
+        Ok(None) => return None,
+        Err(e) => {
+            warnings.push(format!(
+                "cannot read {}: {e}; the summary has no noise record",
+                dir.join(NOISE_FILE).display()
+            ));
+            return None;
+        }
+    };
+    if parsed.bad_lines > 0 {
+        warnings.push(format!(
+            "{}: {} damaged line(s) skipped",
+            dir.join(NOISE_FILE).display(),
+            parsed.bad_lines
+        ));
+    }
+    let (ticks, deadline_ns) = tick_spans(replay);
+    analyse(&parsed.samples, Some(&ticks), deadline_ns)
+}
+
+/// Every tick whose arrival is known, as the noise record's coincidence count sees it (the
+/// end-to-end figure of [`adrc_monitor::end_to_end`]), and the plant's deadline, ns.
+fn tick_spans(replay: &Replay) -> (Vec<TickSpan>, u64) {
+    let c = &replay.config;
+    let deadline_ns = (c.scenario.period_s * c.runtime.deadline_fraction * 1e9).round() as u64;
+    let rows = &replay.rows;
+    let spans = rows
+        .iter()
+        .enumerate()
+        .filter_map(|(i, r)| {
+            let t = &r.timing;
+            let after_publish_ns = match t.loop_latency_ns {
+                Some(l) => l,
+                None => {
+                    // A miss only when the next State reported on it (else: unknown, the
+                    // last tick or a gap).
+                    rows.get(i + 1)
+                        .filter(|n| n.epoch == r.epoch && n.timing.tick == t.tick + 1)?;
+                    t.torque_publish_ns
+                        .map_or(deadline_ns, |p| p.saturating_sub(t.state_publish_ns))
+                        .max(deadline_ns)
+                }
+            };
+            Some(TickSpan {
+                start_ns: t.state_publish_ns.saturating_sub(t.tick_lateness_ns),
+                end_ns: t.state_publish_ns.saturating_add(after_publish_ns),
+                value_ns: t.tick_lateness_ns.saturating_add(after_publish_ns),
+                missed: t.loop_latency_ns.is_none(),
+            })
+        })
+        .collect();
+    (spans, deadline_ns)
 }
 
 /// `summary` with its faults from `handover` (the live monitor's record) when there is one.

@@ -216,3 +216,80 @@ fn a_late_torque_is_decided_at_the_drain_it_came_in_as_live() {
     let (_, one_drain) = live(&config, &marks_dropped, |_, _| {});
     assert!(one_drain[5].has_torque, "the marks matter");
 }
+
+/// The monitor's noise record (`noise-samples.csv`) goes into the summary as `noise`, over the
+/// replayed ticks: a slow tick inside an interval with steal on the plant's CPU coincides with
+/// noise, one in a quiet interval does not.
+#[test]
+fn the_export_puts_the_noise_record_over_the_ticks_into_the_summary() {
+    use adrc_monitor::noise::file::{header, line, NOISE_FILE};
+    use adrc_monitor::noise::{CpuCounters, ProcCounters, Sample};
+    let config = short_config(0.05);
+    let mut samples = stamped(&common::samples(&config, Law::Adrc));
+    // Tick 10 took 300 µs, tick 30 400 µs (each reported in the next State); the others about
+    // 21 µs end to end, so the slow threshold is max(10 × 21 µs, 500 µs / 10) ≈ 210 µs.
+    for s in &mut samples {
+        if let LoopSample::State(x) = s {
+            match x.header.tick {
+                11 => x.prev_loop_latency_ns = 300_000,
+                31 => x.prev_loop_latency_ns = 400_000,
+                _ => {}
+            }
+        }
+    }
+    let dir = TempDir::new("noise");
+    write(&dir, &config, &samples);
+    // Samples every 25 ms from the epoch; the plant (pid 40) on cpu 0, which steals 10 ms
+    // between 25 and 50 ms. The sample at 75 ms lies beyond the ticks and is left out.
+    let at = |i: u64, steal_ns: u64| Sample {
+        mono_ns: EPOCH + i * 25 * MS,
+        cpus: vec![
+            CpuCounters {
+                steal_ns: Some(steal_ns),
+                interrupts: Some(100 * i),
+            },
+            CpuCounters {
+                steal_ns: Some(0),
+                interrupts: Some(100 * i),
+            },
+        ],
+        procs: [
+            Some(ProcCounters {
+                pid: 40,
+                cpu: Some(0),
+                involuntary_switches: Some(i),
+                run_ns: Some(0),
+                wait_ns: Some(0),
+            }),
+            None,
+            None,
+            None,
+        ],
+    };
+    let mut text = format!("{}\n", header(2));
+    for (i, steal) in [(0, 0), (1, 0), (2, 10 * MS), (3, 10 * MS)] {
+        text += &line(&at(i, steal), 2);
+    }
+    std::fs::write(dir.path().join(NOISE_FILE), text).unwrap();
+    let done = export(dir.path(), Options { figures: false }).unwrap();
+    let n = done.summary.noise.as_ref().expect("a noise record");
+    assert_eq!((n.samples, n.intervals.total, n.intervals.noisy), (3, 2, 1));
+    assert_eq!(n.cpus[0].steal_ns, Some(10 * MS));
+    assert!(n.cpus[0].loop_cpu && !n.cpus[1].loop_cpu);
+    assert_eq!(n.roles.plant.pids, vec![40]);
+    assert_eq!(n.roles.plant.involuntary_ctx_switches, Some(2));
+    let slow = n.slow_ticks.unwrap();
+    // Ticks 0..=49 have a known arrival (tick 50's would be in a State 51).
+    assert_eq!(slow.ticks, 50);
+    assert_eq!(
+        (slow.total, slow.in_noisy_intervals, slow.in_quiet_intervals),
+        (2, 1, 1),
+        "{slow:?}"
+    );
+    assert!((200_000..220_000).contains(&slow.threshold_ns), "{slow:?}");
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(written["noise"]["slow_ticks"]["in_noisy_intervals"], 1);
+    assert_eq!(written["noise"]["roles"]["plant"]["cpus"][0], 0);
+}

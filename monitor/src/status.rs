@@ -26,11 +26,12 @@ fn percentiles(l: Option<LatencyNs>) -> String {
 }
 
 /// The monitor's one-line live status, e.g. `t=3.0s tick=3000 rate=1000/s loop p50=12.3us
-/// p99=40.1us max=210.0us misses=0 violations=0 rejected=0 lost=0 alive: plant controller
-/// observer`; `alive` lists the live processes. While processes are lost it ends with e.g.
-/// `LOST: controller since tick 3000`.
+/// p99=40.1us max=210.0us misses=0 violations=0 rejected=0 lost=0 noise: steal 0, ivcs 21.3k,
+/// noisy 2/60 alive: plant controller observer`; `noise` is the noise record's part
+/// ([`crate::noise::analysis::status_part`]; left out when empty), `alive` lists the live
+/// processes. While processes are lost it ends with e.g. `LOST: controller since tick 3000`.
 #[must_use]
-pub fn status_line(rec: &Recorder, rows_per_s: f64, alive: &str) -> String {
+pub fn status_line(rec: &Recorder, rows_per_s: f64, alive: &str, noise: &str) -> String {
     let s = rec.summary();
     let tick = rec
         .last_written()
@@ -61,9 +62,14 @@ pub fn status_line(rec: &Recorder, rows_per_s: f64, alive: &str) -> String {
     } else {
         format!(" LOST: {}", lost.join(", "))
     };
+    let noise = if noise.is_empty() {
+        String::new()
+    } else {
+        format!(" {noise}")
+    };
     format!(
         "t={t} tick={tick} rate={rows_per_s:.0}/s {lat} misses={} violations={}{applied} \
-         rejected={} lost={} alive: {alive}{lost}",
+         rejected={} lost={}{noise} alive: {alive}{lost}",
         s.deadline_misses,
         s.torque_bound_violations,
         s.rejected_samples,
@@ -156,6 +162,9 @@ pub fn report(s: &Summary) -> String {
     if let Some(r) = s.tick_rate_hz {
         out += &format!("  tick rate       {r:.0} /s\n");
     }
+    if let Some(n) = &s.noise {
+        out += &crate::noise::analysis::report_lines(n);
+    }
     if let Some(f) = &s.faults {
         out += &fault_lines(f);
     }
@@ -207,7 +216,7 @@ mod tests {
             }
             r.poll();
             if k == 16 {
-                let line = status_line(&r, 1000.0, "plant");
+                let line = status_line(&r, 1000.0, "plant", "");
                 assert!(
                     line.ends_with("alive: plant LOST: controller since tick 10"),
                     "{line}"
@@ -226,7 +235,7 @@ mod tests {
                 "controller recovered at tick 15 (t=0.015s) after 5 ticks",
             ]
         );
-        assert!(status_line(&r, 1000.0, "plant").ends_with("alive: plant"));
+        assert!(status_line(&r, 1000.0, "plant", "").ends_with("alive: plant"));
         r.finish();
         let s = r.summary();
         let f = s.faults.as_ref().unwrap();
@@ -252,7 +261,7 @@ mod tests {
     fn status_and_report_name_the_counts() {
         let c = Config::default();
         let mut r = Recorder::new(&c);
-        let line = status_line(&r, 0.0, "none");
+        let line = status_line(&r, 0.0, "none", "");
         assert!(
             line.starts_with("t=- tick=- rate=0/s loop - misses=0"),
             "{line}"
@@ -262,7 +271,7 @@ mod tests {
             r.on_torque(torque(EPOCH, k));
         }
         r.poll();
-        let line = status_line(&r, 1000.0, "plant controller");
+        let line = status_line(&r, 1000.0, "plant controller", "");
         assert!(
             line.starts_with("t=0.0s tick=1 rate=1000/s loop p50=10.0us"),
             "{line}"
@@ -285,6 +294,60 @@ mod tests {
         );
         assert!(text.contains("tick rate       1000 /s"), "{text}");
         assert!(!text.contains(" lost 1x"), "{text}");
+    }
+
+    #[test]
+    fn the_noise_record_is_in_the_status_line_and_the_report() {
+        use crate::noise::analysis::{NoiseSummary, SlowTicks};
+        let c = Config::default();
+        let mut r = Recorder::new(&c);
+        r.on_state(state(EPOCH, 0));
+        r.poll();
+        let line = status_line(&r, 1000.0, "plant", "noise: steal 0, ivcs 12, noisy 0/20");
+        assert!(
+            line.ends_with("lost=0 noise: steal 0, ivcs 12, noisy 0/20 alive: plant"),
+            "{line}"
+        );
+        r.finish();
+        let mut s = r.summary();
+        assert!(!report(&s).contains("noise"));
+        let json = r#"{"sample_period_ns": 50000000, "samples": 3, "span_ns": 100000000,
+            "cpus": [{"cpu": 0, "steal_ns": 10000000, "interrupts": 250, "loop_cpu": true},
+                     {"cpu": 1, "steal_ns": null, "interrupts": 90, "loop_cpu": false}],
+            "roles": {"plant": {"pids": [7], "cpus": [0], "involuntary_ctx_switches": 3,
+                                "runqueue_wait_ns": 1500000},
+                      "controller": {"pids": [], "cpus": [], "involuntary_ctx_switches": null,
+                                     "runqueue_wait_ns": null},
+                      "observer": {"pids": [8, 9], "cpus": [0, 1],
+                                   "involuntary_ctx_switches": 0, "runqueue_wait_ns": 0},
+                      "monitor": {"pids": [6], "cpus": [1], "involuntary_ctx_switches": 1,
+                                  "runqueue_wait_ns": 20000}},
+            "intervals": {"total": 2, "noisy": 1, "noisy_share": 0.5, "steal": 1,
+                          "interrupts": 0, "involuntary_ctx_switches": 0, "runqueue_wait": 0}}"#;
+        let mut n: NoiseSummary = serde_json::from_str(json).unwrap();
+        n.slow_ticks = Some(SlowTicks {
+            threshold_ns: 200_000,
+            ticks: 100,
+            total: 4,
+            in_noisy_intervals: 3,
+            in_quiet_intervals: 1,
+            outside_record: 0,
+        });
+        s.noise = Some(n);
+        let text = report(&s);
+        for want in [
+            "  noise           cpu0 (loop) steal 10.0 ms, 250 interrupts; cpu1 steal ?, 90 \
+             interrupts\n",
+            "    plant         pid 7 on cpu 0: 3 involuntary switches, run-queue wait 1.5 ms\n",
+            "    controller    pid ? on cpu ?: ? involuntary switches, run-queue wait ?\n",
+            "    observer      pid 8,9 on cpu 0,1: 0 involuntary switches",
+            "    intervals     2 of 50 ms, 1 noisy (50.0 % of the time): steal 1, interrupts 0, \
+             involuntary switches 0, run-queue wait 0\n",
+            "  slow ticks      4 of 100 above 200.0us or missed: 3 in noisy intervals, 1 in quiet \
+             ones, 0 outside the record\n",
+        ] {
+            assert!(text.contains(want), "{want:?} not in\n{text}");
+        }
     }
 
     #[test]

@@ -108,6 +108,10 @@ pub struct Summary {
     /// Losses and recoveries of each process, and the run's fault counters.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub faults: Option<Faults>,
+    /// What the machine did to the run (the monitor's noise record, `noise-samples.csv`,
+    /// over the run's ticks); left out when the run directory has no record.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub noise: Option<crate::noise::analysis::NoiseSummary>,
 }
 
 /// Rejected samples by the process that rejected them.
@@ -322,6 +326,7 @@ impl SummaryBuilder {
             timing_ns: None,
             end_to_end_ns: None,
             faults: None,
+            noise: None,
         }
     }
 }
@@ -391,6 +396,7 @@ mod tests {
             "timing_ns",
             "end_to_end_ns",
             "faults",
+            "noise",
         ] {
             assert!(v.get(key).is_none(), "unexpected {key}");
         }

@@ -9,7 +9,9 @@
 //!
 //! It also watches the other processes ([`crate::faults`]): after every drain it checks the
 //! plant's silence against CLOCK_MONOTONIC, every [`decide::LIVENESS_INTERVAL`] it reads which
-//! iceoryx2 nodes are alive, and it prints one line on stderr at each loss and recovery.
+//! iceoryx2 nodes are alive, and it prints one line on stderr at each loss and recovery. And
+//! the machine ([`crate::noise`]): a sampler thread beside the drain loop records what the host
+//! did to the run into `noise-samples.csv`; the status line takes its part from it.
 //!
 //! A session started on a run directory that already holds a run log continues it: the
 //! publishers' history gives it the samples it missed, of which it appends those the log does
@@ -38,6 +40,7 @@ use anyhow::{Context, Result};
 
 use crate::capture::{Capture, Resumed, RUN_LOG_FILE};
 use crate::handover::{Handover, HandoverWriter};
+use crate::noise::sampler::NoiseSampler;
 use crate::output;
 use crate::recorder::{Drain, Recorder};
 use crate::status::{alive_names, status_line};
@@ -114,6 +117,10 @@ struct Session<'a> {
     batch: Drain,
     handover: HandoverWriter,
     alive: Result<Liveness, String>,
+    /// The noise record's sampler (None: it could not start; the run goes on without).
+    noise: Option<NoiseSampler>,
+    /// Its last status part (kept when the sampler holds it at the moment of a status line).
+    noise_status: String,
 }
 
 impl<'a> Session<'a> {
@@ -124,6 +131,13 @@ impl<'a> Session<'a> {
         let node = LoopNode::new(&options.prefix, Role::Monitor, config)?;
         std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
         output::write_config(out, config).context("writing config.toml")?;
+        // Started before the log's pages are faulted in and the loop starts, so the record
+        // covers the whole run; a thread of its own at nice 19, never the drain loop's work.
+        let noise = NoiseSampler::for_run(out)
+            .map_err(|e| {
+                eprintln!("monitor: warning: no noise record ({e}); the run goes on without");
+            })
+            .ok();
         warn_all("monitor", &sched::apply(&rt.monitor));
         let (capture, resumed) = Capture::open(out, config, monotonic_ns())
             .with_context(|| format!("cannot record into {}", out.join(RUN_LOG_FILE).display()))?;
@@ -170,6 +184,8 @@ impl<'a> Session<'a> {
             batch: Drain::default(),
             handover: HandoverWriter::default(),
             alive: Err("not read yet".to_string()),
+            noise,
+            noise_status: String::new(),
         })
     }
 
@@ -257,7 +273,13 @@ impl<'a> Session<'a> {
                 self.write_handover();
             }
             if let Some(rate) = status.due(Instant::now(), self.rec.rows()) {
-                let line = status_line(&self.rec, rate, &alive_names(&self.alive));
+                self.take_noise_status();
+                let line = status_line(
+                    &self.rec,
+                    rate,
+                    &alive_names(&self.alive),
+                    &self.noise_status,
+                );
                 eprintln!("monitor: {line}");
             }
             match cadence.pause(full) {
@@ -331,9 +353,14 @@ impl<'a> Session<'a> {
             options,
             mut rec,
             mut handover,
+            noise,
             ..
         } = self;
         let out = &options.out;
+        // Its last sample now, and the file complete before the export reads it.
+        if let Some(n) = noise {
+            n.stop();
+        }
         rec.finish();
         for event in rec.take_fault_events() {
             eprintln!("monitor: {event}");
@@ -372,6 +399,17 @@ impl<'a> Session<'a> {
 
     fn write_handover(&mut self) {
         write_handover(&mut self.handover, &self.options.out, &self.rec);
+    }
+
+    /// The noise sampler's status part and first warning, without waiting for it.
+    fn take_noise_status(&mut self) {
+        let Some(n) = &self.noise else { return };
+        if let Some(w) = n.take_warning() {
+            eprintln!("monitor: warning: noise record: {w}");
+        }
+        if let Some(s) = n.status() {
+            self.noise_status = s;
+        }
     }
 }
 
