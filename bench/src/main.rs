@@ -192,7 +192,7 @@ fn run_bench(a: &RunArgs) -> Result<()> {
     };
     write_outputs(&out, &outcome.entries, &machine, command, &outcome.skipped)?;
     println!(
-        "adrc-bench: {} configurations in {:.0} s; wrote {}/{{{JSON_FILE},{MD_FILE},{PNG_FILE},*.hgrm}}",
+        "adrc-bench: {} rows in {:.0} s; wrote {}/{{{JSON_FILE},{MD_FILE},{PNG_FILE},*.hgrm}}",
         outcome.entries.len(),
         started.elapsed().as_secs_f64(),
         out.display()
