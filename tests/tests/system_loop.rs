@@ -708,7 +708,10 @@ fn launcher_runs(tag: &str, mode: Mode) {
         Mode::Lockstep => {
             assert_same_bytes(&out.join("ticks.csv"), &reference.join("ticks.csv"));
         }
-        Mode::Realtime => assert_healthy_realtime(&out, &reference, &cfg),
+        Mode::Realtime => {
+            assert_healthy_realtime(&out, &reference, &cfg);
+            assert_noise_record(&summary, &out);
+        }
     }
     // The launcher cleans the prefix itself (before the guard's own cleanup).
     let left = leftover_files(&run.prefix);
@@ -717,6 +720,62 @@ fn launcher_runs(tag: &str, mode: Mode) {
         "launch.sh left iceoryx2 files of its prefix: {left:#?}"
     );
     run.finish();
+}
+
+/// A realtime run's `summary.json` has the monitor's noise record (docs/outputs.md): every
+/// CPU, the four roles, each with the process its pid file names and the CPUs it ran on, and
+/// the slow ticks accounted for. Values, not timing: what the machine did varies run to run.
+fn assert_noise_record(summary: &Value, out: &Path) {
+    let noise = summary
+        .get("noise")
+        .unwrap_or_else(|| panic!("summary.json has no `noise`: {summary:#}"));
+    let cpus = noise["cpus"].as_array().expect("noise.cpus");
+    assert!(!cpus.is_empty(), "{noise:#}");
+    assert!(
+        cpus.iter().any(|c| c["loop_cpu"] == true),
+        "no CPU of the loop in {noise:#}"
+    );
+    for role in ["plant", "controller", "observer", "monitor"] {
+        let r = &noise["roles"][role];
+        let pid_file = out.join("pids").join(format!("{role}.pid"));
+        let pid: u64 = std::fs::read_to_string(&pid_file)
+            .unwrap_or_else(|e| panic!("{}: {e}", pid_file.display()))
+            .trim()
+            .parse()
+            .unwrap();
+        let pids: Vec<u64> = r["pids"]
+            .as_array()
+            .unwrap_or_else(|| panic!("noise.roles.{role}.pids: {noise:#}"))
+            .iter()
+            .filter_map(Value::as_u64)
+            .collect();
+        assert!(
+            pids.contains(&pid),
+            "{role}: pid {pid} not in {pids:?}: {noise:#}"
+        );
+        let ran_on = r["cpus"].as_array().map_or(0, Vec::len);
+        assert!(ran_on > 0, "{role}: no CPU recorded: {noise:#}");
+        assert!(
+            r["involuntary_ctx_switches"].is_u64(),
+            "{role}: involuntary_ctx_switches unknown: {noise:#}"
+        );
+    }
+    let slow = &noise["slow_ticks"];
+    let n = |k: &str| {
+        slow[k]
+            .as_u64()
+            .unwrap_or_else(|| panic!("slow_ticks.{k}: {noise:#}"))
+    };
+    assert!(n("ticks") > 0, "{noise:#}");
+    assert_eq!(
+        n("total"),
+        n("in_noisy_intervals") + n("in_quiet_intervals") + n("outside_record"),
+        "{noise:#}"
+    );
+    assert!(
+        noise["intervals"]["total"].as_u64().unwrap_or(0) > 0,
+        "{noise:#}"
+    );
 }
 
 #[test]

@@ -15,6 +15,10 @@
 //!
 //! The record is coarse on purpose: 5 ms samples and steal in USER_HZ units (10 ms here). The
 //! suite asks only whether the machine withheld most of a stall of tens of ms.
+//!
+//! The files are parsed by the monitor's own parsers ([`adrc_monitor::noise::procfs`], which
+//! the product's noise record uses too); where the product takes a reading it cannot parse as
+//! unknown, this sampler panics: evidence that cannot be read must not read as "none".
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -27,8 +31,10 @@ use std::time::Duration;
 /// under 1 % of a core.
 pub const SAMPLE_PERIOD: Duration = Duration::from_millis(5);
 
+use adrc_monitor::noise::procfs::clock_ticks_per_s;
+pub use adrc_monitor::noise::procfs::{parse_schedstat, parse_steal_ns};
 /// The roles whose processes are sampled, in the launcher's pid-file names.
-pub const ROLES: [&str; 4] = ["plant", "controller", "observer", "monitor"];
+pub use adrc_monitor::noise::ROLES;
 
 /// One role's process at one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -288,37 +294,4 @@ fn sample(pid_dir: &Path) -> Sample {
         steal_ns,
         procs,
     }
-}
-
-/// Fields 1 and 2 of `/proc/<pid>/schedstat` (`run_ns wait_ns timeslices`).
-#[must_use]
-pub fn parse_schedstat(text: &str) -> Option<(u64, u64)> {
-    let f: Vec<&str> = text.split_whitespace().collect();
-    (f.len() == 3).then_some(())?;
-    Some((f[0].parse().ok()?, f[1].parse().ok()?))
-}
-
-/// The steal column of every `cpuN` line of `/proc/stat`, ns. None when a line is short or not
-/// a number: a reading that fails must not read as "no steal".
-#[must_use]
-pub fn parse_steal_ns(stat: &str, ticks_per_s: u64) -> Option<Vec<u64>> {
-    let mut out = Vec::new();
-    for l in stat.lines() {
-        let mut f = l.split_whitespace();
-        let Some(name) = f.next() else { continue };
-        if !(name.starts_with("cpu") && name.len() > 3) {
-            continue;
-        }
-        // user nice system idle iowait irq softirq steal …
-        let steal: u64 = f.nth(7)?.parse().ok()?;
-        out.push(steal * (1_000_000_000 / ticks_per_s.max(1)));
-    }
-    (!out.is_empty()).then_some(out)
-}
-
-fn clock_ticks_per_s() -> u64 {
-    // SAFETY: sysconf has no preconditions.
-    let t = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
-    assert!(t > 0, "sysconf(_SC_CLK_TCK) = {t}");
-    t as u64
 }
