@@ -25,9 +25,9 @@
 //! loop latency, or lateness + the later of the deadline and its Torque's publication when it
 //! missed. It is slow when it missed, or when its figure exceeds the larger of
 //! [`SLOW_MEDIAN_FACTOR`] × the run's median and [`SLOW_DEADLINE_DIVISOR`]⁻¹ × the deadline:
-//! 10× the median is far outside what a quiet CPU does to this loop (the quiet-CPU
-//! series: p50 5–6 µs, p99.9 ≈ 25 µs, ≈ 4–5× the median), so something happened to such a
-//! tick; the tenth of the deadline keeps a very fast median (1–2 µs on a fast machine) from
+//! 10× the median is far outside what a quiet CPU does to this loop (measured on this 2-vCPU
+//! VM with both CPUs quiet: p50 5–6 µs, p99.9 ≈ 25 µs, 4–5× the median), so something happened
+//! to such a tick; the tenth of the deadline keeps a very fast median (1–2 µs on a fast machine) from
 //! calling a 15 µs tick slow. A slow tick coincides with noise when any interval its span (due
 //! time to the Torque's arrival) overlaps is noisy; the noisy intervals' share of the run's time
 //! says how many would by chance.

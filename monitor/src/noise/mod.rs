@@ -11,7 +11,7 @@
 //!   (`/proc/<pid>/status`) and its run-queue wait (`/proc/<pid>/schedstat` field 2);
 //!
 //! and appends each sample as one line to `noise-samples.csv` in the run directory
-//! ([`file`]; a monitor continuing the run appends to it). At the end, `adrc-log export` reads
+//! ([`mod@file`]; a monitor continuing the run appends to it). At the end, `adrc-log export` reads
 //! the file and puts the record, over the run's ticks, into `summary.json` as `noise`
 //! ([`analysis`]): per CPU and per role the totals, which CPUs each process ran on, which
 //! sample intervals were noisy and why, and how many slow ticks fell into noisy intervals and
