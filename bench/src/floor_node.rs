@@ -1,44 +1,26 @@
 //! `adrc-bench floor-node --role plant|controller|observer`: the loop-shaped floor (issue 11).
 //!
-//! Each role is its process's main (`plant/src/main.rs`, `controller/src/main.rs`,
-//! `observer/src/main.rs`) with the computation taken out and nothing else changed: the same
-//! node, streams, queue depths and notifications (`adrc_ipc::LoopNode`, `Outbox`, `Inbox`), the
-//! same samples (`adrc_common::sample`), the same protocols (`adrc_plant::protocol`,
-//! `adrc_controller::protocol`, `adrc_common::gate`), the realtime `Schedule` and
-//! `sleep_then_spin_until_ns`, the same waits (`Inbox::recv_until`, `idle_aware`, and for
-//! `scheduled` the same `adrc_ipc::pace` calls) and pinning (`adrc_ipc::sched::apply`). The real `monitor` records it, so both sides of a comparison are
-//! counted by the same code. Where the real loop integrates (8), runs law (16) or the ESO (13),
-//! the floor copies fields, keeping every sample valid: finite values, a unit quaternion, the
-//! tick, epoch and `publish_ns` stamps the protocols make.
+//! Each role runs its process's own loop — [`adrc_plant::process::run`],
+//! [`adrc_controller::process::run`], [`adrc_observer::process::run`], the functions the
+//! `plant`, `controller` and `observer` binaries call — with the computation swapped out: the
+//! same node, streams, queue depths and notifications, the same samples, protocols, schedule,
+//! waits (`scheduled` included) and pinning. The real `monitor` records it, so both sides of a
+//! comparison are counted by the same code. Where the real loop integrates (8), runs law (16)
+//! or the ESO (13), the floor copies fields, keeping every sample valid: finite values, a unit
+//! quaternion, the tick, epoch and `publish_ns` stamps the protocols make.
 //!
 //! The difference between a real run and its floor is therefore the computation, and what the
 //! computation does to the caches and the scheduler: the ratio of the two is what the project
 //! adds beyond its transport and waiting.
 
-use adrc_common::config::{Law, WaitStrategy};
+use adrc_common::config::Law;
 use adrc_common::flags;
-use adrc_common::gate::{TickGate, Verdict};
 use adrc_common::sample::{Estimate, Header, State, Torque};
-use adrc_controller::protocol::{Decision, TickProtocol as ControllerProtocol};
-use adrc_controller::protocol::{ESTIMATES_KEPT, TORQUE_SUBSCRIBERS};
-use adrc_ipc::channel::idle_aware;
-use adrc_ipc::clock::{monotonic_ns, sleep_then_spin_until_ns};
-use adrc_ipc::pace::{sleep_then_spin_adaptive, Margin, Pacer};
-use adrc_ipc::service::{Progress, Stream};
-use adrc_ipc::shell::{warn_all, CommonArgs};
-use adrc_ipc::{sched, LoopNode, Role};
-use adrc_plant::protocol::{TickProtocol as PlantProtocol, TickTiming};
-use adrc_plant::schedule::Schedule;
+use adrc_ipc::shell::CommonArgs;
+use adrc_plant::process::Vehicle;
 use anyhow::Result;
 use clap::ValueEnum;
 use nalgebra::Vector3;
-
-/// Waits are cut into slices this long so that SIGINT/SIGTERM is noticed (as in the mains).
-const SLICE_NS: u64 = 50_000_000;
-/// The roles that subscribe to State, whose subscriptions the plant waits for before tick 0.
-const STATE_SUBSCRIBERS: &[Role] = &[Role::Controller, Role::Monitor];
-/// Torques the observer queues at least (as `observer/src/main.rs`).
-const MIN_TORQUE_QUEUE: usize = 64;
 
 /// The role a floor node plays.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -73,9 +55,14 @@ pub fn run(args: &FloorNodeArgs) -> Result<()> {
     };
     let prefix = &args.common.prefix;
     match args.role {
-        FloorRole::Plant => plant(prefix, &config),
-        FloorRole::Controller => controller(prefix, &config),
-        FloorRole::Observer => observer(prefix, &config),
+        FloorRole::Plant => {
+            adrc_plant::process::run(prefix, &config, FloorPlant::new(config.scenario.period_s))
+        }
+        // Law (16)'s protocol: in lockstep it waits for Estimate(k), as the real controller does.
+        FloorRole::Controller => {
+            adrc_controller::process::run(prefix, &config, Law::Adrc, echo_torque)
+        }
+        FloorRole::Observer => adrc_observer::process::run(prefix, &config, echo_estimate),
     }
 }
 
@@ -87,6 +74,16 @@ pub struct FloorPlant {
     period_s: f64,
     applied_torque_nm: [f64; 3],
     step_flags: u32,
+}
+
+impl Vehicle for FloorPlant {
+    fn state(&self) -> State {
+        FloorPlant::state(self)
+    }
+
+    fn step_with_flags(&mut self, torque_nm: &Vector3<f64>, extra_flags: u32) {
+        FloorPlant::step_with_flags(self, torque_nm, extra_flags);
+    }
 }
 
 impl FloorPlant {
@@ -175,210 +172,6 @@ pub fn echo_estimate(torque: &Torque) -> Estimate {
         omega_e_hat_rad_s: torque.omega_e_rad_s,
         ..Estimate::default()
     }
-}
-
-/// `plant/src/main.rs` with [`FloorPlant`] for `Plant`.
-fn plant(prefix: &str, config: &adrc_common::config::Config) -> Result<()> {
-    let rt = &config.runtime;
-    warn_all("plant", &sched::apply(&rt.plant));
-    let node = LoopNode::new(prefix, Role::Plant, config)?;
-    let states = node.outbox::<State>(Stream::State, rt.controller.wait.needs_notification())?;
-    let torques = node.inbox::<Torque>(Stream::Torque, 8, rt.plant.wait.needs_notification())?;
-    let progress = node.inbox::<Progress>(Stream::Progress, 1, false)?;
-    let mut plant = FloorPlant::new(config.scenario.period_s);
-
-    let mut protocol = PlantProtocol::new(monotonic_ns(), config);
-    let stop = || node.termination_requested();
-    let Some(missing) =
-        states.wait_for_subscribers(STATE_SUBSCRIBERS, protocol.startup_deadline_ns(), stop)
-    else {
-        return Ok(());
-    };
-    if let Some(warning) = protocol.without_subscribers(&missing)? {
-        eprintln!("plant: warning: {warning}");
-    }
-
-    let (wait, budget_ns) = (rt.plant.wait, rt.plant.spin_budget_us * 1000);
-    let t0_ns = monotonic_ns() + protocol.period_ns();
-    let mut schedule = Schedule::new(t0_ns, protocol.period_ns(), rt.catch_up_ticks);
-    let mut margin =
-        (rt.plant.wait == WaitStrategy::Scheduled).then(|| Margin::new(protocol.period_ns()));
-    let banner = protocol.banner(t0_ns, std::time::SystemTime::now(), monotonic_ns());
-    eprintln!("plant: floor: {banner}");
-
-    loop {
-        if stop() {
-            eprintln!("plant: stopping at tick {} on request", protocol.tick());
-            return Ok(());
-        }
-        let timing = if protocol.lockstep() {
-            while protocol.must_wait_for_monitor() {
-                if stop() {
-                    return Ok(());
-                }
-                progress.recv_until(wait, budget_ns, monotonic_ns() + SLICE_NS, |p| {
-                    protocol.on_progress(p).then_some(())
-                })?;
-            }
-            progress.drain(|p| _ = protocol.on_progress(p))?;
-            TickTiming::default()
-        } else {
-            let k = protocol.tick();
-            let slot = schedule.slot(k, monotonic_ns());
-            let woke_ns = match margin.as_mut() {
-                Some(margin) => sleep_then_spin_adaptive(slot.due_ns, margin),
-                None => sleep_then_spin_until_ns(slot.due_ns, rt.spin_margin_us * 1000),
-            };
-            if let Some(behind_ns) = slot.slipped_ns {
-                eprintln!("plant: warning: {}", schedule.slip_warning(k, behind_ns));
-            }
-            TickTiming::realtime(slot, woke_ns)
-        };
-
-        let mut state = protocol.stamp(plant.state(), timing);
-        state.header.publish_ns = monotonic_ns();
-        states.send(&state)?;
-        if protocol.is_last_tick() {
-            if let Some(margin) = margin {
-                eprintln!(
-                    "plant: scheduled wait: margin {:.1} µs at the end, {} wake-up(s) after the \
-                     tick was due",
-                    margin.ns() as f64 * 1e-3,
-                    margin.late_wakeups()
-                );
-            }
-            return Ok(());
-        }
-
-        let fresh = loop {
-            let until_ns =
-                protocol.torque_deadline_ns(state.header.publish_ns, || monotonic_ns() + SLICE_NS);
-            match torques.recv_until(wait, budget_ns, until_ns, |t| protocol.admit(t))? {
-                None if protocol.lockstep() && stop() => return Ok(()),
-                None if protocol.lockstep() => {}
-                fresh => break fresh,
-            }
-        };
-        let act = protocol.after_wait(fresh, state.header.publish_ns, monotonic_ns());
-        plant.step_with_flags(&act.torque_nm, act.flags);
-    }
-}
-
-/// `controller/src/main.rs` with [`echo_torque`] for the law.
-fn controller(prefix: &str, config: &adrc_common::config::Config) -> Result<()> {
-    let rt = &config.runtime;
-    warn_all("controller", &sched::apply(&rt.controller));
-    let node = LoopNode::new(prefix, Role::Controller, config)?;
-    let listen = rt.controller.wait.needs_notification();
-    let states = node.inbox::<State>(Stream::State, 1, listen)?;
-    let estimates = node.inbox::<Estimate>(Stream::Estimate, ESTIMATES_KEPT, listen)?;
-    let notify = rt.plant.wait.needs_notification() || rt.observer.wait.needs_notification();
-    let torques = node.outbox::<Torque>(Stream::Torque, notify)?;
-    // Law (16)'s protocol: in lockstep it waits for Estimate(k), as the real controller does.
-    let mut protocol = ControllerProtocol::new(config, Law::Adrc);
-    let (wait, budget_ns) = (rt.controller.wait, rt.controller.spin_budget_us * 1000);
-    let stop = || node.termination_requested();
-    let mut pacer = Pacer::for_process(config, &rt.controller);
-
-    let mut last_input_ns = monotonic_ns();
-    while !stop() {
-        let strategy = idle_aware(wait, last_input_ns);
-        if let (WaitStrategy::Scheduled, Some(pacer)) = (strategy, pacer.as_mut()) {
-            pacer.sleep();
-        }
-        let deadline = monotonic_ns() + SLICE_NS;
-        let Some(state) = states.recv_until(strategy, budget_ns, deadline, Some)? else {
-            continue;
-        };
-        last_input_ns = monotonic_ns();
-        let mut decision = protocol.on_state(state, last_input_ns);
-        if let (false, Some(pacer)) = (matches!(decision, Decision::Reject(_)), pacer.as_mut()) {
-            let h = &state.header;
-            pacer.arrived(h.epoch, h.tick, h.publish_ns, last_input_ns);
-        }
-        if decision == Decision::WaitForSubscribers {
-            let deadline = protocol.subscriber_deadline_ns(monotonic_ns());
-            match torques.wait_for_subscribers(TORQUE_SUBSCRIBERS, deadline, stop) {
-                Some(missing) => decision = protocol.on_subscribers(&missing)?,
-                None => return Ok(()),
-            }
-        }
-        if decision == Decision::TakeEstimates {
-            estimates.drain(|e| _ = protocol.on_estimate(e))?;
-            decision = protocol.estimates_taken();
-        }
-        while let Decision::WaitForEstimate(_) = decision {
-            if stop() {
-                return Ok(());
-            }
-            let until_ns = monotonic_ns() + SLICE_NS;
-            let next = estimates
-                .recv_until(wait, budget_ns, until_ns, |e| Some(protocol.on_estimate(e)))?;
-            decision = next.unwrap_or(decision);
-        }
-        let compute_start_ns = monotonic_ns();
-        let Some((state, estimate)) = protocol.inputs() else {
-            continue;
-        };
-        let torque = echo_torque(state, estimate);
-        torques.send(&protocol.stamp(torque, compute_start_ns, monotonic_ns()))?;
-    }
-    if let Some(pacer) = &pacer {
-        eprintln!("controller: {}", pacer.report());
-    }
-    Ok(())
-}
-
-/// `observer/src/main.rs` with [`echo_estimate`] for the ESO.
-fn observer(prefix: &str, config: &adrc_common::config::Config) -> Result<()> {
-    let rt = &config.runtime;
-    warn_all("observer", &sched::apply(&rt.observer));
-    let node = LoopNode::new(prefix, Role::Observer, config)?;
-    let torque_queue = MIN_TORQUE_QUEUE
-        .max(2 * rt.hold_ticks as usize)
-        .max(2 * rt.catch_up_ticks as usize);
-    let torques = node.inbox::<Torque>(
-        Stream::Torque,
-        torque_queue,
-        rt.observer.wait.needs_notification(),
-    )?;
-    let estimates =
-        node.outbox::<Estimate>(Stream::Estimate, rt.controller.wait.needs_notification())?;
-    let (wait, budget_ns) = (rt.observer.wait, rt.observer.spin_budget_us * 1000);
-    let mut gate = TickGate::new();
-    let mut pacer = Pacer::for_process(config, &rt.observer);
-
-    let mut last_input_ns = monotonic_ns();
-    while !node.termination_requested() {
-        let strategy = idle_aware(wait, last_input_ns);
-        if let (WaitStrategy::Scheduled, Some(pacer)) = (strategy, pacer.as_mut()) {
-            pacer.sleep();
-        }
-        let deadline = monotonic_ns() + SLICE_NS;
-        let Some(torque) = torques.recv_until(strategy, budget_ns, deadline, Some)? else {
-            continue;
-        };
-        let received_ns = monotonic_ns();
-        last_input_ns = received_ns;
-        if let Verdict::Reject(_) =
-            gate.admit(torque.header.epoch, torque.header.tick, torque.is_finite())
-        {
-            continue;
-        }
-        if let Some(pacer) = pacer.as_mut() {
-            let h = &torque.header;
-            pacer.arrived(h.epoch, h.tick, h.publish_ns, received_ns);
-        }
-        let mut estimate = echo_estimate(&torque);
-        estimate.header.rejected_samples = gate.rejected().total() as u32;
-        estimate.header.publish_ns = monotonic_ns();
-        estimate.compute_ns = estimate.header.publish_ns - received_ns;
-        estimates.send(&estimate)?;
-    }
-    if let Some(pacer) = &pacer {
-        eprintln!("observer: {}", pacer.report());
-    }
-    Ok(())
 }
 
 #[cfg(test)]

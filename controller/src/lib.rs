@@ -6,7 +6,9 @@
 //! * [`node`]: [`Controller`], the component that turns `State(k)` and the newest `Estimate`
 //!   into `Torque(k)`, shared by the controller process and the in-process simulation;
 //! * [`protocol`]: the controller process's tick protocol (which States it answers, what
-//!   lockstep waits for, what the published Torque carries), pure and unit-tested.
+//!   lockstep waits for, what the published Torque carries), pure and unit-tested;
+//! * [`process`]: the controller process's loop (I/O and waiting) around any answer function,
+//!   shared by the `controller` binary and the benchmark's loop-shaped floor.
 //!
 //! ```
 //! use adrc_common::config::Config;
@@ -22,6 +24,7 @@
 
 pub mod law;
 pub mod node;
+pub mod process;
 pub mod protocol;
 pub mod reference;
 

@@ -1,25 +1,15 @@
 //! `controller`: law (16) (or (17)) as a process: `State(k)` + newest `Estimate` → `Torque(k)`.
 //!
-//! The decisions (which States are answered, what lockstep waits for, what Torque(k) carries)
-//! are [`adrc_controller::protocol`]'s; this shell does the I/O and the waiting.
+//! The loop (which States are answered, what lockstep waits for, the I/O and the waiting) is
+//! [`adrc_controller::process::run`]'s; this shell reads the configuration and hands it the law.
 
 use std::process::ExitCode;
 
-use adrc_common::config::{Law, WaitStrategy};
-use adrc_common::sample::{Estimate, State, Torque};
-use adrc_controller::protocol::{Decision, TickProtocol, ESTIMATES_KEPT, TORQUE_SUBSCRIBERS};
-use adrc_controller::Controller;
-use adrc_ipc::channel::idle_aware;
-use adrc_ipc::clock::monotonic_ns;
-use adrc_ipc::pace::Pacer;
-use adrc_ipc::service::Stream;
-use adrc_ipc::shell::{exit_code, warn_all, CommonArgs};
-use adrc_ipc::{sched, LoopNode, Role};
+use adrc_common::config::Law;
+use adrc_controller::{process, Controller};
+use adrc_ipc::shell::{exit_code, CommonArgs};
 use anyhow::Result;
 use clap::{Parser, ValueEnum};
-
-/// Waits are cut into slices this long so that SIGINT/SIGTERM is noticed while idle.
-const SLICE_NS: u64 = 50_000_000;
 
 fn main() -> ExitCode {
     exit_code("controller", run(&Args::parse()))
@@ -29,75 +19,15 @@ fn run(args: &Args) -> Result<()> {
     let Some(config) = args.common.config_to_run("controller")? else {
         return Ok(());
     };
-    let rt = &config.runtime;
     let law = match args.law {
         Some(LawArg::Adrc) => Law::Adrc,
         Some(LawArg::QuaternionPd) => Law::QuaternionPd,
         None => config.controller.law,
     };
-    warn_all("controller", &sched::apply(&rt.controller));
-    let node = LoopNode::new(&args.common.prefix, Role::Controller, &config)?;
-    let listen = rt.controller.wait.needs_notification();
-    // Newest state only: a controller that fell behind answers the current tick, not old ones.
-    let states = node.inbox::<State>(Stream::State, 1, listen)?;
-    let estimates = node.inbox::<Estimate>(Stream::Estimate, ESTIMATES_KEPT, listen)?;
-    let notify = rt.plant.wait.needs_notification() || rt.observer.wait.needs_notification();
-    let torques = node.outbox::<Torque>(Stream::Torque, notify)?;
     let mut controller = Controller::new(&config, law)?;
-    let mut protocol = TickProtocol::new(&config, law);
-    let (wait, budget_ns) = (rt.controller.wait, rt.controller.spin_budget_us * 1000);
-    let stop = || node.termination_requested();
-    let mut pacer = Pacer::for_process(&config, &rt.controller);
-
-    let mut last_input_ns = monotonic_ns();
-    while !stop() {
-        // Spinning while the plant is gone would burn a core for nothing: back off when idle.
-        let strategy = idle_aware(wait, last_input_ns);
-        if let (WaitStrategy::Scheduled, Some(pacer)) = (strategy, pacer.as_mut()) {
-            pacer.sleep();
-        }
-        let deadline = monotonic_ns() + SLICE_NS;
-        let Some(state) = states.recv_until(strategy, budget_ns, deadline, Some)? else {
-            continue;
-        };
-        last_input_ns = monotonic_ns();
-        let mut decision = protocol.on_state(state, last_input_ns);
-        if let (false, Some(pacer)) = (matches!(decision, Decision::Reject(_)), pacer.as_mut()) {
-            let h = &state.header;
-            pacer.arrived(h.epoch, h.tick, h.publish_ns, last_input_ns);
-        }
-        if decision == Decision::WaitForSubscribers {
-            let deadline = protocol.subscriber_deadline_ns(monotonic_ns());
-            match torques.wait_for_subscribers(TORQUE_SUBSCRIBERS, deadline, stop) {
-                Some(missing) => decision = protocol.on_subscribers(&missing)?,
-                None => return Ok(()),
-            }
-        }
-        if decision == Decision::TakeEstimates {
-            estimates.drain(|e| _ = protocol.on_estimate(e))?;
-            decision = protocol.estimates_taken();
-        }
-        while let Decision::WaitForEstimate(_) = decision {
-            if stop() {
-                return Ok(());
-            }
-            let until_ns = monotonic_ns() + SLICE_NS;
-            let next = estimates
-                .recv_until(wait, budget_ns, until_ns, |e| Some(protocol.on_estimate(e)))?;
-            decision = next.unwrap_or(decision);
-        }
-        let compute_start_ns = monotonic_ns();
-        // Nothing to answer: the State was rejected (and counted).
-        let Some((state, estimate)) = protocol.inputs() else {
-            continue;
-        };
-        let torque = controller.on_state(state, estimate);
-        torques.send(&protocol.stamp(torque, compute_start_ns, monotonic_ns()))?;
-    }
-    if let Some(pacer) = &pacer {
-        eprintln!("controller: {}", pacer.report());
-    }
-    Ok(())
+    process::run(&args.common.prefix, &config, law, |state, estimate| {
+        controller.on_state(state, estimate)
+    })
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]

@@ -27,6 +27,7 @@
 #![deny(missing_docs)]
 
 pub mod node;
+pub mod process;
 
 use adrc_common::config::{Config, ConfigError, Discretisation};
 use nalgebra::{Matrix3, Vector3};

@@ -18,6 +18,7 @@
 
 pub mod actuation;
 pub mod disturbance;
+pub mod process;
 pub mod protocol;
 pub mod schedule;
 

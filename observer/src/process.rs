@@ -1,0 +1,85 @@
+//! The observer process's loop: the I/O and the waiting around an estimator.
+//!
+//! Per Torque(k): admit it (a tick gate: finite, of this epoch, in order), estimate,
+//! publish `Estimate(k+1)`. The `observer` binary runs it with [`crate::Observer::on_torque`]
+//! (the ESO (13)); the benchmark's loop-shaped floor runs the very same loop with an estimator
+//! that only copies fields.
+
+use adrc_common::config::{Config, WaitStrategy};
+use adrc_common::gate::{TickGate, Verdict};
+use adrc_common::sample::{Estimate, Torque};
+use adrc_ipc::channel::idle_aware;
+use adrc_ipc::clock::monotonic_ns;
+use adrc_ipc::pace::Pacer;
+use adrc_ipc::service::Stream;
+use adrc_ipc::shell::warn_all;
+use adrc_ipc::{sched, LoopNode, Role};
+use anyhow::Result;
+
+/// Waits are cut into slices this long so that SIGINT/SIGTERM is noticed while idle.
+const SLICE_NS: u64 = 50_000_000;
+/// Torques queued at least: the ESO integrates every tick, so it reads them all, in order.
+const MIN_TORQUE_QUEUE: usize = 64;
+
+/// Runs the observer's loop on `prefix` with `config` until a termination request, turning
+/// each admitted Torque into the Estimate `estimate` makes of it.
+pub fn run(
+    prefix: &str,
+    config: &Config,
+    mut estimate: impl FnMut(&Torque) -> Estimate,
+) -> Result<()> {
+    let rt = &config.runtime;
+    warn_all("observer", &sched::apply(&rt.observer));
+    let node = LoopNode::new(prefix, Role::Observer, config)?;
+    // Deeper than a hold and than the plant's catch-up (up to `catch_up_ticks` ticks back to
+    // back after a short stall): an overflow here would throw the ESO's estimate away (it
+    // re-initialises on a gap).
+    let torque_queue = MIN_TORQUE_QUEUE
+        .max(2 * rt.hold_ticks as usize)
+        .max(2 * rt.catch_up_ticks as usize);
+    let torques = node.inbox::<Torque>(
+        Stream::Torque,
+        torque_queue,
+        rt.observer.wait.needs_notification(),
+    )?;
+    let estimates =
+        node.outbox::<Estimate>(Stream::Estimate, rt.controller.wait.needs_notification())?;
+    let (wait, budget_ns) = (rt.observer.wait, rt.observer.spin_budget_us * 1000);
+    let mut gate = TickGate::new();
+    let mut pacer = Pacer::for_process(config, &rt.observer);
+
+    let mut last_input_ns = monotonic_ns();
+    while !node.termination_requested() {
+        // Spinning while the plant is gone would burn a core for nothing: back off when idle.
+        let strategy = idle_aware(wait, last_input_ns);
+        if let (WaitStrategy::Scheduled, Some(pacer)) = (strategy, pacer.as_mut()) {
+            pacer.sleep();
+        }
+        let deadline = monotonic_ns() + SLICE_NS;
+        let Some(torque) = torques.recv_until(strategy, budget_ns, deadline, Some)? else {
+            continue;
+        };
+        let received_ns = monotonic_ns();
+        last_input_ns = received_ns;
+        // A new epoch needs nothing special here: the estimator re-initialises on any epoch
+        // change or gap.
+        if let Verdict::Reject(_) =
+            gate.admit(torque.header.epoch, torque.header.tick, torque.is_finite())
+        {
+            continue;
+        }
+        if let Some(pacer) = pacer.as_mut() {
+            let h = &torque.header;
+            pacer.arrived(h.epoch, h.tick, h.publish_ns, received_ns);
+        }
+        let mut out = estimate(&torque);
+        out.header.rejected_samples = gate.rejected().total() as u32;
+        out.header.publish_ns = monotonic_ns();
+        out.compute_ns = out.header.publish_ns - received_ns;
+        estimates.send(&out)?;
+    }
+    if let Some(pacer) = &pacer {
+        eprintln!("observer: {}", pacer.report());
+    }
+    Ok(())
+}
