@@ -15,9 +15,11 @@
 //! `latency_percentiles.png` into `--out`. `scripts/bench.sh` builds and runs it.
 
 mod bench;
+mod chart;
 mod floor;
 mod floor_node;
 mod peer;
+mod plan;
 mod plot;
 mod procset;
 mod repeats;
@@ -118,16 +120,16 @@ fn run_bench(a: &RunArgs) -> Result<()> {
         .as_deref()
         .map(|b| bench::parse_best(b, ids.len()))
         .transpose()?;
-    let (mut jobs, skipped) = bench::plan(a.quick, &ids);
+    let (mut jobs, skipped) = plan::plan(a.quick, &ids);
     if let Some(only) = &a.only {
-        jobs.retain(|j| bench::job_name(j).contains(only.as_str()));
+        jobs.retain(|j| plan::job_name(j).contains(only.as_str()));
         if jobs.is_empty() {
             bail!("no configuration's name contains {only:?}");
         }
     }
     if a.list {
         for (i, j) in jobs.iter().enumerate() {
-            println!("{:>3} {}", i + 1, bench::job_name(j));
+            println!("{:>3} {}", i + 1, plan::job_name(j));
         }
         for s in &skipped {
             println!("  left out: {s}");
@@ -223,7 +225,7 @@ fn write_outputs(
         }
     }
     std::fs::write(out.join(MD_FILE), md).context("writing bench.md")?;
-    let panels = bench::panels(entries, out);
+    let panels = chart::panels(entries, out);
     // The machine without the load averages, which do not fit a title.
     let short = machine.split(';').next().unwrap_or(machine);
     plot::draw(

@@ -418,7 +418,7 @@ fn transport_table(out: &mut String, entries: &[Entry]) {
 /// runs (`--quick`, `--only`) the same figures of the default's sweep row are shown, not
 /// judged: the goals name the long runs.
 fn floor_goals(out: &mut String, entries: &[Entry]) {
-    let (dwait, dpin) = crate::bench::default_label();
+    let (dwait, dpin) = crate::plan::default_label();
     let is_default = |e: &&Entry| e.kind == "adrc" && e.wait == dwait && e.pinning == dpin;
     let floor_of = |e: &Entry| {
         e.floor_ratio
@@ -427,7 +427,7 @@ fn floor_goals(out: &mut String, entries: &[Entry]) {
     };
     for (rate, seconds, sweep) in [
         (1000.0, 60.0, group::SWEEP_1K),
-        (crate::bench::HIGH_RATE_HZ, 10.0, group::SWEEP_HI),
+        (crate::plan::HIGH_RATE_HZ, 10.0, group::SWEEP_HI),
     ] {
         let long = entries.iter().filter(is_default).find(|e| {
             e.group == group::LONG && e.rate_hz == Some(rate) && e.duration_s >= seconds - 1.0
@@ -502,7 +502,7 @@ fn floor_goals(out: &mut String, entries: &[Entry]) {
 /// `scheduled` at 1 kHz against the polling default of the same sweep (issue 11): total CPU
 /// ≤ 30 % (of 100 × the CPUs) with a median p99 ≤ 1.5× the default's.
 fn scheduled_goal(out: &mut String, entries: &[Entry]) {
-    let (dwait, dpin) = crate::bench::default_label();
+    let (dwait, dpin) = crate::plan::default_label();
     let row = |wait: &str| {
         entries.iter().find(|e| {
             e.group == group::SWEEP_1K && e.kind == "adrc" && e.wait == wait && e.pinning == dpin
