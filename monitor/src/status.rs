@@ -315,7 +315,7 @@ mod tests {
             "cpus": [{"cpu": 0, "steal_ns": 10000000, "interrupts": 250, "loop_cpu": true},
                      {"cpu": 1, "steal_ns": null, "interrupts": 90, "loop_cpu": false}],
             "roles": {"plant": {"pids": [7], "cpus": [0], "involuntary_ctx_switches": 3,
-                                "runqueue_wait_ns": 1500000},
+                                "runqueue_wait_ns": 1500000, "foreign_wait_ns": 500000},
                       "controller": {"pids": [], "cpus": [], "involuntary_ctx_switches": null,
                                      "runqueue_wait_ns": null},
                       "observer": {"pids": [8, 9], "cpus": [0, 1],
@@ -323,7 +323,7 @@ mod tests {
                       "monitor": {"pids": [6], "cpus": [1], "involuntary_ctx_switches": 1,
                                   "runqueue_wait_ns": 20000}},
             "intervals": {"total": 2, "noisy": 1, "noisy_share": 0.5, "steal": 1,
-                          "interrupts": 0, "involuntary_ctx_switches": 0, "runqueue_wait": 0}}"#;
+                          "interrupts": 0, "involuntary_ctx_switches": 0, "foreign_wait": 0}}"#;
         let mut n: NoiseSummary = serde_json::from_str(json).unwrap();
         n.slow_ticks = Some(SlowTicks {
             threshold_ns: 200_000,
@@ -338,11 +338,13 @@ mod tests {
         for want in [
             "  noise           cpu0 (loop) steal 10.0 ms, 250 interrupts; cpu1 steal ?, 90 \
              interrupts\n",
-            "    plant         pid 7 on cpu 0: 3 involuntary switches, run-queue wait 1.5 ms\n",
-            "    controller    pid ? on cpu ?: ? involuntary switches, run-queue wait ?\n",
+            "    plant         pid 7 on cpu 0: 3 involuntary switches, run-queue wait 1.5 ms (0.5 \
+             ms behind others)\n",
+            "    controller    pid ? on cpu ?: ? involuntary switches, run-queue wait ? (? behind \
+             others)\n",
             "    observer      pid 8,9 on cpu 0,1: 0 involuntary switches",
             "    intervals     2 of 50 ms, 1 noisy (50.0 % of the time): steal 1, interrupts 0, \
-             involuntary switches 0, run-queue wait 0\n",
+             involuntary switches 0, waits behind others 0\n",
             "  slow ticks      4 of 100 above 200.0us or missed: 3 in noisy intervals, 1 in quiet \
              ones, 0 outside the record\n",
         ] {

@@ -9,12 +9,20 @@
 //!   its steady baseline, a burst above twice that is another source (a device, a TLB
 //!   shoot-down storm, another process's wake-ups); or
 //! * plant, controller or observer had more than [`EXCESS_FACTOR`] times its median rate of
-//!   involuntary context switches, or of run-queue wait. The baseline is not zero: a process
-//!   polling with `sched_yield` switches involuntarily at every yield that hands the CPU to its
-//!   neighbour (the controller here: ~2000/s beside the plant), and waits on the run queue
-//!   while the plant runs; another process on its CPU shows as the excess over that (a yield
-//!   that has someone else to hand the CPU to: 100 000/s and more beside a benchmark). A
-//!   process that never switches involuntarily (a median of 0) is noisy at its first one.
+//!   involuntary context switches. The baseline is not zero: a process polling with
+//!   `sched_yield` switches involuntarily at every yield that hands the CPU to its neighbour
+//!   (the controller here: ~2000/s beside the plant); another process on its CPU shows as the
+//!   excess over that (a yield that has someone else to hand the CPU to: 100 000/s and more
+//!   beside a benchmark). A process that never switches involuntarily (a median of 0) is noisy
+//!   at its first one; or
+//! * plant, controller or observer waited on the run queue behind something outside the loop
+//!   for more than [`FOREIGN_WAIT_SHARE`] of the interval: its run-queue wait less the CPU time
+//!   of the other loop processes on its CPU (which may be all its wait: the controller waits
+//!   while the plant it yielded to runs). What is left is time the CPU went to another process
+//!   or a kernel thread; it is an absolute measure, so it also shows a competitor that stays
+//!   the whole run, which a median would take for the baseline (seen here beside a compiler:
+//!   the controller waited behind it ~48 % of every interval). The share is 1 ms of a 50 ms
+//!   interval, far above what the kernel's own threads and the monitor's other threads take.
 //!
 //! The monitor's own counters and CPU are recorded but make no interval noisy: it never holds
 //! the loop up, so what the machine does to it cannot slow a tick.
@@ -38,6 +46,9 @@ use super::{Sample, MONITOR, ROLES, SAMPLE_PERIOD};
 
 /// How far above its median rate a counter must be for an interval to be noisy.
 pub const EXCESS_FACTOR: f64 = 2.0;
+/// The share of an interval a loop process may wait behind processes outside the loop before
+/// the interval is noisy.
+pub const FOREIGN_WAIT_SHARE: f64 = 0.02;
 /// A tick is slow above this many times the run's median end-to-end figure …
 pub const SLOW_MEDIAN_FACTOR: u64 = 10;
 /// … and above the deadline divided by this.
@@ -65,15 +76,15 @@ pub struct Causes {
     pub interrupts: bool,
     /// A loop process switched involuntarily beyond its baseline.
     pub involuntary_switches: bool,
-    /// A loop process waited on the run queue beyond its baseline.
-    pub runqueue_wait: bool,
+    /// A loop process waited on the run queue behind something outside the loop.
+    pub foreign_wait: bool,
 }
 
 impl Causes {
     /// Any cause.
     #[must_use]
     pub fn any(self) -> bool {
-        self.steal || self.interrupts || self.involuntary_switches || self.runqueue_wait
+        self.steal || self.interrupts || self.involuntary_switches || self.foreign_wait
     }
 }
 
@@ -112,6 +123,9 @@ pub struct RoleNoise {
     pub involuntary_ctx_switches: Option<u64>,
     /// Time runnable but not running, ns, summed over its pids (null: unknown).
     pub runqueue_wait_ns: Option<u64>,
+    /// Of that, the wait behind something outside the loop (its wait less the CPU time of the
+    /// other loop processes on its CPU, per interval), ns (null: unknown).
+    pub foreign_wait_ns: Option<u64>,
 }
 
 /// Every role's [`RoleNoise`].
@@ -160,8 +174,8 @@ pub struct IntervalCounts {
     pub interrupts: u64,
     /// With a loop process's involuntary switches beyond its baseline.
     pub involuntary_ctx_switches: u64,
-    /// With a loop process's run-queue wait beyond its baseline.
-    pub runqueue_wait: u64,
+    /// With a loop process waiting behind something outside the loop.
+    pub foreign_wait: u64,
 }
 
 /// The slow ticks and where they fell.
@@ -220,7 +234,8 @@ struct Deltas {
     steal: Vec<Option<u64>>,
     irqs: Vec<Option<u64>>,
     ivcs: [Option<u64>; 4],
-    wait: [Option<u64>; 4],
+    /// Run-queue wait not explained by the other loop processes on the same CPU.
+    foreign_wait: [Option<u64>; 4],
     loop_cpus: Vec<usize>,
 }
 
@@ -233,7 +248,26 @@ fn deltas(a: &Sample, b: &Sample, cpus: usize) -> Deltas {
     let ivcs = std::array::from_fn(|r| {
         same(r).and_then(|(x, y)| delta(x.involuntary_switches, y.involuntary_switches))
     });
-    let wait = std::array::from_fn(|r| same(r).and_then(|(x, y)| delta(x.wait_ns, y.wait_ns)));
+    // A process whose CPU is known and the same at both ends; its run and wait deltas.
+    let placed = |r: usize| {
+        let (x, y) = same(r)?;
+        (x.cpu.is_some() && x.cpu == y.cpu).then_some(())?;
+        Some((
+            x.cpu?,
+            delta(x.run_ns, y.run_ns)?,
+            delta(x.wait_ns, y.wait_ns)?,
+        ))
+    };
+    let foreign_wait = std::array::from_fn(|r| {
+        let (cpu, _, wait) = placed(r)?;
+        let neighbours: u64 = (0..ROLES.len())
+            .filter(|&q| q != r)
+            .filter_map(placed)
+            .filter(|&(c, _, _)| c == cpu)
+            .map(|(_, run, _)| run)
+            .sum();
+        Some(wait.saturating_sub(neighbours))
+    });
     let mut loop_cpus: Vec<usize> = a.procs[..MONITOR]
         .iter()
         .chain(&b.procs[..MONITOR])
@@ -256,7 +290,7 @@ fn deltas(a: &Sample, b: &Sample, cpus: usize) -> Deltas {
             .map(|c| delta(cpu(a, c).interrupts, cpu(b, c).interrupts))
             .collect(),
         ivcs,
-        wait,
+        foreign_wait,
         loop_cpus,
     }
 }
@@ -301,7 +335,6 @@ pub fn intervals(samples: &[Sample]) -> Vec<Interval> {
     };
     let irq_median: Vec<Option<f64>> = (0..cpus).map(|c| rates(&|d| d.irqs[c])).collect();
     let ivcs_median: [Option<f64>; 4] = std::array::from_fn(|r| rates(&|d| d.ivcs[r]));
-    let wait_median: [Option<f64>; 4] = std::array::from_fn(|r| rates(&|d| d.wait[r]));
     samples
         .windows(2)
         .zip(&ds)
@@ -312,7 +345,9 @@ pub fn intervals(samples: &[Sample]) -> Vec<Interval> {
                 interrupts: on_loop(&|c| excess(d.irqs[c], d.dt_s, irq_median[c])),
                 involuntary_switches: (0..MONITOR)
                     .any(|r| excess(d.ivcs[r], d.dt_s, ivcs_median[r])),
-                runqueue_wait: (0..MONITOR).any(|r| excess(d.wait[r], d.dt_s, wait_median[r])),
+                foreign_wait: (0..MONITOR).any(|r| {
+                    d.foreign_wait[r].is_some_and(|w| w as f64 > FOREIGN_WAIT_SHARE * d.dt_s * 1e9)
+                }),
             };
             Interval {
                 from_ns: w[0].mono_ns,
@@ -414,8 +449,13 @@ pub fn analyse(
         }
     }
     let mut roles = RoleNoises::default();
+    let ds: Vec<Deltas> = s.windows(2).map(|w| deltas(&w[0], &w[1], cpus)).collect();
     for (r, role) in roles.all_mut().into_iter().enumerate() {
         *role = role_noise(&s, r);
+        role.foreign_wait_ns = ds
+            .iter()
+            .filter_map(|d| d.foreign_wait[r])
+            .fold(None, |acc, w| Some(acc.unwrap_or(0) + w));
         if r == MONITOR {
             continue;
         }
@@ -439,7 +479,7 @@ pub fn analyse(
         steal: count(|c| c.steal),
         interrupts: count(|c| c.interrupts),
         involuntary_ctx_switches: count(|c| c.involuntary_switches),
-        runqueue_wait: count(|c| c.runqueue_wait),
+        foreign_wait: count(|c| c.foreign_wait),
     };
     Some(NoiseSummary {
         sample_period_ns: SAMPLE_PERIOD.as_nanos() as u64,
@@ -567,7 +607,8 @@ pub fn report_lines(n: &NoiseSummary) -> String {
         let cpus: Vec<String> = r.cpus.iter().map(u32::to_string).collect();
         let pids: Vec<String> = r.pids.iter().map(u32::to_string).collect();
         out += &format!(
-            "    {name:<13} pid {} on cpu {}: {} involuntary switches, run-queue wait {}\n",
+            "    {name:<13} pid {} on cpu {}: {} involuntary switches, run-queue wait {} ({} \
+             behind others)\n",
             if pids.is_empty() {
                 "?".to_string()
             } else {
@@ -579,13 +620,14 @@ pub fn report_lines(n: &NoiseSummary) -> String {
                 cpus.join(",")
             },
             opt(r.involuntary_ctx_switches),
-            opt_ms(r.runqueue_wait_ns)
+            opt_ms(r.runqueue_wait_ns),
+            opt_ms(r.foreign_wait_ns)
         );
     }
     let i = &n.intervals;
     out += &format!(
         "    intervals     {} of {} ms, {} noisy ({:.1} % of the time): steal {}, interrupts {}, \
-         involuntary switches {}, run-queue wait {}\n",
+         involuntary switches {}, waits behind others {}\n",
         i.total,
         n.sample_period_ns / 1_000_000,
         i.noisy,
@@ -593,7 +635,7 @@ pub fn report_lines(n: &NoiseSummary) -> String {
         i.steal,
         i.interrupts,
         i.involuntary_ctx_switches,
-        i.runqueue_wait
+        i.foreign_wait
     );
     if let Some(t) = n.slow_ticks {
         out += &format!(

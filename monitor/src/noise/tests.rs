@@ -176,14 +176,19 @@ fn two_samples_of_a_faked_proc_give_the_known_deltas() {
     assert_eq!(r.observer.cpus, vec![0, 1]);
     assert_eq!(r.monitor.involuntary_ctx_switches, Some(1));
     assert_eq!(r.plant.involuntary_ctx_switches, Some(0));
-    // One interval: steal on a loop CPU makes it noisy; with a single interval every rate is
-    // its own median, so no excess.
+    // The controller's 2 ms of wait: the plant beside it on cpu 0 ran 0 ns meanwhile, so all
+    // of it was behind something outside the loop (above 2 % of 50 ms). The plant's wait did
+    // not grow. The observer changed CPU: unknown. The monitor waited 500 ns behind nothing of
+    // the loop's on cpu 1.
+    assert_eq!(r.controller.foreign_wait_ns, Some(2 * MS));
+    assert_eq!(r.plant.foreign_wait_ns, Some(0));
+    assert_eq!(r.observer.foreign_wait_ns, None);
+    assert_eq!(r.monitor.foreign_wait_ns, Some(500));
+    // One interval: steal on a loop CPU and the controller's foreign wait make it noisy; with a
+    // single interval every rate is its own median, so no excess.
     let i = n.intervals;
-    assert_eq!((i.total, i.noisy, i.steal), (1, 1, 1));
-    assert_eq!(
-        (i.interrupts, i.involuntary_ctx_switches, i.runqueue_wait),
-        (0, 0, 0)
-    );
+    assert_eq!((i.total, i.noisy, i.steal, i.foreign_wait), (1, 1, 1, 1));
+    assert_eq!((i.interrupts, i.involuntary_ctx_switches), (0, 0));
     assert_eq!(i.noisy_share, 1.0);
     assert!(n.slow_ticks.is_none());
     assert_eq!(
@@ -465,4 +470,46 @@ fn the_window_of_the_ticks_cuts_the_record() {
         assert!(json["roles"].get(role).is_some(), "{json:#}");
     }
     assert_eq!(json["slow_ticks"]["total"], 0);
+}
+
+#[test]
+fn wait_behind_the_loops_own_processes_is_no_noise_wait_behind_others_is() {
+    // Plant and controller on cpu 0. In the first interval the controller waits 20 ms while
+    // the plant runs 20 ms (it yielded to the plant); in the second it waits 20 ms while the
+    // plant runs 5 ms: 15 ms behind something else, above 2 % of 50 ms. Every interval alike
+    // would not hide it: the rule is absolute, not against the run's median.
+    let at = |i: u64, plant_run: u64, ctrl_wait: u64| Sample {
+        mono_ns: i * 50 * MS,
+        cpus: vec![CpuCounters::default()],
+        procs: [
+            Some(ProcCounters {
+                pid: 1,
+                cpu: Some(0),
+                involuntary_switches: Some(0),
+                run_ns: Some(plant_run),
+                wait_ns: Some(0),
+            }),
+            Some(ProcCounters {
+                pid: 2,
+                cpu: Some(0),
+                involuntary_switches: Some(0),
+                run_ns: Some(0),
+                wait_ns: Some(ctrl_wait),
+            }),
+            None,
+            None,
+        ],
+    };
+    let samples = [
+        at(0, 0, 0),
+        at(1, 20 * MS, 20 * MS),
+        at(2, 25 * MS, 40 * MS),
+    ];
+    let ivals = intervals(&samples);
+    assert!(!ivals[0].causes.any(), "{:?}", ivals[0]);
+    assert!(ivals[1].causes.foreign_wait, "{:?}", ivals[1]);
+    let n = analyse(&samples, None, 0).unwrap();
+    assert_eq!(n.roles.controller.runqueue_wait_ns, Some(40 * MS));
+    assert_eq!(n.roles.controller.foreign_wait_ns, Some(15 * MS));
+    assert_eq!(n.intervals.foreign_wait, 1);
 }

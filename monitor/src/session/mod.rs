@@ -131,14 +131,15 @@ impl<'a> Session<'a> {
         let node = LoopNode::new(&options.prefix, Role::Monitor, config)?;
         std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
         output::write_config(out, config).context("writing config.toml")?;
+        warn_all("monitor", &sched::apply(&rt.monitor));
         // Started before the log's pages are faulted in and the loop starts, so the record
-        // covers the whole run; a thread of its own at nice 19, never the drain loop's work.
+        // covers the whole run; a thread of its own at nice 19, never the drain loop's work,
+        // and after the pinning, so that it shares the monitor's CPU rather than the loop's.
         let noise = NoiseSampler::for_run(out)
             .map_err(|e| {
                 eprintln!("monitor: warning: no noise record ({e}); the run goes on without");
             })
             .ok();
-        warn_all("monitor", &sched::apply(&rt.monitor));
         let (capture, resumed) = Capture::open(out, config, monotonic_ns())
             .with_context(|| format!("cannot record into {}", out.join(RUN_LOG_FILE).display()))?;
         // Zeroing the log's pages now rather than at the first write to each keeps it off the
