@@ -49,7 +49,8 @@ pub struct CpuCounters {
     pub interrupts: Option<u64>,
 }
 
-/// One process's counters at one sample (its main thread's: the thread that runs the loop).
+/// One process's counters at one sample (its main thread's, the thread that runs the loop,
+/// but for the CPU time).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ProcCounters {
     /// Its pid (a restart changes it).
@@ -58,7 +59,7 @@ pub struct ProcCounters {
     pub cpu: Option<u32>,
     /// Involuntary context switches so far.
     pub involuntary_switches: Option<u64>,
-    /// CPU time so far, ns.
+    /// CPU time so far of all its threads, ns.
     pub run_ns: Option<u64>,
     /// Time runnable on a run queue without running so far, ns.
     pub wait_ns: Option<u64>,

@@ -173,6 +173,22 @@ impl ProcFs {
         std::fs::read_to_string(self.root.join(rel)).ok()
     }
 
+    /// The CPU time of every thread of `pid`, ns (None: its tasks cannot be listed, or a
+    /// thread's schedstat not read — a thread that ended meanwhile is left out).
+    fn threads_run_ns(&self, pid: u32) -> Option<u64> {
+        let dir = std::fs::read_dir(self.root.join(format!("{pid}/task"))).ok()?;
+        let mut total = 0u64;
+        let mut any = false;
+        for entry in dir.flatten() {
+            let Ok(text) = std::fs::read_to_string(entry.path().join("schedstat")) else {
+                continue;
+            };
+            total = total.saturating_add(parse_schedstat(&text)?.0);
+            any = true;
+        }
+        any.then_some(total)
+    }
+
     /// Every CPU's counters so far, indexed by CPU number (empty when neither `stat` nor
     /// `interrupts` can be read).
     #[must_use]
@@ -193,9 +209,11 @@ impl ProcFs {
             .collect()
     }
 
-    /// The counters of process `pid` (of its main thread, the one that runs the loop), None
-    /// when it does not exist (`<pid>/stat` cannot be read); each field is None on its own when
-    /// its file cannot be read.
+    /// The counters of process `pid`, None when it does not exist (`<pid>/stat` cannot be
+    /// read); each field is None on its own when its file cannot be read. Its CPU, switches and
+    /// wait are its main thread's (the one that runs the loop); its CPU time is every thread's
+    /// (`<pid>/task/*/schedstat`, the main thread's alone when the tasks cannot be listed), so
+    /// that the monitor's sampler and sync threads count as the loop's own use of its CPU.
     #[must_use]
     pub fn process(&self, pid: u32) -> Option<ProcCounters> {
         let stat = self.read(&format!("{pid}/stat"))?;
@@ -208,7 +226,7 @@ impl ProcFs {
             involuntary_switches: self
                 .read(&format!("{pid}/status"))
                 .and_then(|s| parse_involuntary_switches(&s)),
-            run_ns: sched.map(|s| s.0),
+            run_ns: self.threads_run_ns(pid).or(sched.map(|s| s.0)),
             wait_ns: sched.map(|s| s.1),
         })
     }

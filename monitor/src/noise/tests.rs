@@ -513,3 +513,20 @@ fn wait_behind_the_loops_own_processes_is_no_noise_wait_behind_others_is() {
     assert_eq!(n.roles.controller.foreign_wait_ns, Some(15 * MS));
     assert_eq!(n.intervals.foreign_wait, 1);
 }
+
+#[test]
+fn a_process_cpu_time_is_every_threads_its_wait_the_main_threads() {
+    let root = TempTree::new("threads");
+    fake_proc(&root, [0, 0], [10, 10], &[(13, 1, 2, 300)]);
+    let fs = ProcFs::new(&root.path().join("proc"), 100);
+    // Without task/: the main thread's schedstat (run 1300).
+    assert_eq!(fs.process(13).unwrap().run_ns, Some(1300));
+    // The monitor's main thread and its sampler thread.
+    root.write("proc/13/task/13/schedstat", "1300 300 5\n");
+    root.write("proc/13/task/14/schedstat", "700 9000 5\n");
+    let p = fs.process(13).unwrap();
+    assert_eq!((p.run_ns, p.wait_ns), (Some(2000), Some(300)));
+    // A thread's garbage: unknown, not a smaller sum; then the main thread's alone.
+    root.write("proc/13/task/14/schedstat", "x\n");
+    assert_eq!(fs.process(13).unwrap().run_ns, Some(1300));
+}
