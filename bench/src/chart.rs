@@ -94,7 +94,7 @@ pub fn panels(entries: &[Entry], out: &Path) -> Vec<Panel> {
     }
     // Lockstep: the fastest layout per wait strategy.
     let mut curves = Vec::new();
-    for w in ["block", "spin", "yield", "hybrid"] {
+    for w in ["block", "spin", "yield", "hybrid", "scheduled"] {
         if let Some(e) = entries
             .iter()
             .filter(|e| {

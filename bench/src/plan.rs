@@ -392,13 +392,14 @@ pub fn plan(quick: bool, ids: &[usize]) -> (Vec<Job>, Vec<String>) {
         (group::SWEEP_HI, HIGH_RATE_HZ, s.sweep_hi_s),
     ] {
         let mut cfgs: Vec<(Waits, &str, [Option<usize>; 4])> = vec![(dw, &dpin, dcores)];
-        // Time-triggered waiting on the default layout, in the same series as the polling
-        // default (issue 11 judges one against the other).
-        let scheduled = same(WaitStrategy::Scheduled);
-        if dw != scheduled {
-            if let Some((p, c)) = at(Pinning::Shared) {
-                if !quick || rate == 1000.0 {
-                    cfgs.push((scheduled, p, c));
+        // Time-triggered and polling waits on the default layout in the same series (issue 11
+        // judges one against the other): whichever of the two the default is not.
+        for other in [WaitStrategy::Yield, WaitStrategy::Scheduled].map(same) {
+            if dw != other {
+                if let Some((p, c)) = at(Pinning::Shared) {
+                    if !quick || rate == 1000.0 {
+                        cfgs.push((other, p, c));
+                    }
                 }
             }
         }

@@ -499,16 +499,16 @@ fn floor_goals(out: &mut String, entries: &[Entry]) {
     }
 }
 
-/// `scheduled` at 1 kHz against the polling default of the same sweep (issue 11): total CPU
-/// ≤ 30 % (of 100 × the CPUs) with a median p99 ≤ 1.5× the default's.
+/// `scheduled` at 1 kHz against polling (`yield`) on the default layout in the same sweep
+/// (issue 11): total CPU ≤ 30 % (of 100 × the CPUs) with a median p99 ≤ 1.5× the poller's.
 fn scheduled_goal(out: &mut String, entries: &[Entry]) {
-    let (dwait, dpin) = crate::plan::default_label();
+    let (_, dpin) = crate::plan::default_label();
     let row = |wait: &str| {
         entries.iter().find(|e| {
             e.group == group::SWEEP_1K && e.kind == "adrc" && e.wait == wait && e.pinning == dpin
         })
     };
-    let (Some(s), Some(d)) = (row("scheduled"), row(&dwait)) else {
+    let (Some(s), Some(d)) = (row("scheduled"), row("yield")) else {
         return;
     };
     if s.name == d.name {
@@ -521,8 +521,8 @@ fn scheduled_goal(out: &mut String, entries: &[Entry]) {
     let ratio = ls.p99 as f64 / ld.p99.max(1) as f64;
     let _ = writeln!(
         out,
-        "- `scheduled` at 1 kHz: total CPU ≤ 30 % with median p99 ≤ 1.5× the polling default's: \
-         **{}** — `{}`: CPU {cpu:.0} % (the default {:.0} %), p99 {} µs against {} µs ({ratio:.2}×)",
+        "- `scheduled` at 1 kHz: total CPU ≤ 30 % with median p99 ≤ 1.5× polling (`yield`)'s: \
+         **{}** — `{}`: CPU {cpu:.0} % (`yield` {:.0} %), p99 {} µs against {} µs ({ratio:.2}×)",
         met(cpu <= 30.0 && ratio <= 1.5),
         s.name,
         d.cpu_percent.get("total").copied().unwrap_or(0.0),
@@ -699,8 +699,9 @@ mod tests {
             transport: transport.into(),
             processes: vec!["plant".into(), "controller".into()],
             mode: "realtime".into(),
-            wait: "yield".into(),
-            pinning: "shared".into(),
+            // The shipped default's rows are the ones the goals judge.
+            wait: crate::plan::default_label().0,
+            pinning: crate::plan::default_label().1,
             rate_hz: Some(1000.0),
             duration_s: 60.0,
             ticks: 60_001,

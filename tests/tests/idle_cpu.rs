@@ -1,8 +1,8 @@
 //! docs/design.md, Faults: while the plant is gone, controller and observer wait with bounded CPU, in two
 //! stages, and they resync on a restarted plant's epoch.
 //!
-//! Both wait with `yield` by default: a polling loop that owns its core while samples come.
-//! 100 ms after the last sample they fall back to sleeping polls 100 µs apart, and about a
+//! Both wait with `yield` here (the default `scheduled` sleeps between ticks, which would hide
+//! the baseline): a polling loop that owns its core while samples come. 100 ms after the last sample they fall back to sleeping polls 100 µs apart, and about a
 //! second later to polls 400 µs apart (adrc-ipc's `idle_aware` and `Inbox::recv_until`).
 //!
 //! What tells the stages apart is not the CPU share (a loaded machine gives a process less of
@@ -21,7 +21,7 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use adrc_common::config::{Config, Law, Mode};
+use adrc_common::config::{Config, Law, Mode, WaitStrategy};
 use support::{
     longest_run, machine_serial, read_json, read_ticks, scenario, start_loop, wait_for_other_loops,
     MachineGuard, Run, TickRow,
@@ -149,7 +149,14 @@ fn quiet_run(name: &str, config: &Config) -> (MachineGuard, Run, PathBuf) {
 
 #[test]
 fn controller_and_observer_idle_in_two_stages_while_the_plant_is_gone() {
-    let (_serial, mut run, config) = quiet_run("idle-cpu", &scenario(3.0, Mode::Realtime));
+    let mut polling = scenario(3.0, Mode::Realtime);
+    for p in [
+        &mut polling.runtime.controller,
+        &mut polling.runtime.observer,
+    ] {
+        p.wait = WaitStrategy::Yield;
+    }
+    let (_serial, mut run, config) = quiet_run("idle-cpu", &polling);
     let out = run.path("loop");
     start_loop(&mut run, &config, Mode::Realtime, Law::Adrc, &out);
     std::thread::sleep(Duration::from_millis(300));
