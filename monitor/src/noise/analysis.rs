@@ -555,7 +555,8 @@ fn short(n: u64) -> String {
 
 /// The status line's part, e.g. `noise: steal cpu1 0.3ms, ivcs 21.3k, noisy 4/120`: the
 /// steal of each loop CPU that had some (`steal 0` when none had), the loop processes'
-/// involuntary context switches, and the noisy intervals of all so far.
+/// involuntary context switches, and the noisy intervals, over the samples given (the live
+/// status: the last minute).
 #[must_use]
 pub fn status_part(n: &NoiseSummary) -> String {
     let steal: Vec<String> = n

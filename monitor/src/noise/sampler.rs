@@ -55,7 +55,11 @@ pub fn sample(proc: &ProcFs, pids: &Pids, mono_ns: u64) -> Sample {
 }
 
 /// Samples in the status part is recomputed after (about once a second).
-const STATUS_EVERY: usize = 20;
+const STATUS_EVERY: u64 = 20;
+/// Samples the status part covers: the last minute. The file keeps the whole record (the
+/// summary is computed from it); in memory, and in each recomputation, a run of any length
+/// then costs the same (at 50 ms, an hour would be 72 000 samples, re-read every second).
+const STATUS_WINDOW: usize = 1200;
 
 /// What the thread shares with the monitor.
 #[derive(Debug, Default)]
@@ -132,19 +136,20 @@ impl NoiseSampler {
                         false
                     }
                 };
-                let mut samples = vec![first];
+                let mut samples = std::collections::VecDeque::from([first]);
+                let mut taken: u64 = 1;
                 let mut stopping = false;
                 loop {
-                    let last = samples.last().expect("one at least");
+                    let last = samples.back().expect("one at least");
                     if writable {
                         if let Err(e) = file.write_all(line(last, cpus).as_bytes()) {
                             warn(format!("cannot write {}: {e}", path.display()));
                             writable = false;
                         }
                     }
-                    if samples.len() % STATUS_EVERY == 2 {
+                    if taken % STATUS_EVERY == 2 {
                         // Early (at the second sample) and then about once a second.
-                        if let Some(n) = analyse(&samples, None, 0) {
+                        if let Some(n) = analyse(samples.make_contiguous(), None, 0) {
                             let status = status_part(&n);
                             if let Ok(mut s) = to.lock() {
                                 s.status = status;
@@ -160,7 +165,11 @@ impl NoiseSampler {
                     }
                     stopping = flag.load(Ordering::Relaxed);
                     // After a stop too: the record ends at the end.
-                    samples.push(sample(&proc, &pids, adrc_ipc::clock::monotonic_ns()));
+                    if samples.len() == STATUS_WINDOW {
+                        samples.pop_front();
+                    }
+                    samples.push_back(sample(&proc, &pids, adrc_ipc::clock::monotonic_ns()));
+                    taken += 1;
                 }
             })?;
         Ok(NoiseSampler {
