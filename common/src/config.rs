@@ -317,14 +317,13 @@ pub enum WaitStrategy {
     /// Busy-poll. Only sensible with a core of its own.
     Spin,
     /// Poll, then `sched_yield`: cheap hand-off between processes sharing a core.
+    #[default]
     Yield,
     /// Spin for `spin_budget_us`, then block.
     Hybrid,
     /// Realtime: sleep (`clock_nanosleep`, absolute time) until shortly before the input is
     /// due on the plant's schedule, then poll as `yield` does; the margin adapts to how late
-    /// the wake-ups are (docs/design.md, Waiting and pinning). Lockstep: as `yield`. The
-    /// default: a poll's latency at a fraction of its CPU.
-    #[default]
+    /// the wake-ups are (docs/design.md, Waiting and pinning). Lockstep: as `yield`.
     Scheduled,
 }
 
@@ -366,7 +365,7 @@ impl ProcessConfig {
 
 impl Default for ProcessConfig {
     fn default() -> Self {
-        ProcessConfig::with(WaitStrategy::Scheduled, None)
+        ProcessConfig::with(WaitStrategy::Yield, None)
     }
 }
 
@@ -423,9 +422,9 @@ impl Default for RuntimeConfig {
             monitor_buffer_ticks: 4096,
             monitor_poll_ms: 5,
             status_interval_s: 1.0,
-            plant: ProcessConfig::with(WaitStrategy::Scheduled, Some(0)),
-            controller: ProcessConfig::with(WaitStrategy::Scheduled, Some(0)),
-            observer: ProcessConfig::with(WaitStrategy::Scheduled, Some(1)),
+            plant: ProcessConfig::with(WaitStrategy::Yield, Some(0)),
+            controller: ProcessConfig::with(WaitStrategy::Yield, Some(0)),
+            observer: ProcessConfig::with(WaitStrategy::Yield, Some(1)),
             monitor: ProcessConfig::with(WaitStrategy::Block, Some(1)),
         }
     }

@@ -134,11 +134,10 @@ fn lockstep_hybrid_wait_is_byte_identical_to_sim() {
 }
 
 #[test]
-fn lockstep_yield_wait_is_byte_identical_to_sim() {
-    // The default `scheduled` has no schedule to keep in lockstep and polls as `yield` does;
-    // `yield` itself must change nothing either.
-    lockstep_matches_sim("ls-yield", Law::Adrc, 10.0, |c| {
-        set_wait(c, WaitStrategy::Yield);
+fn lockstep_scheduled_wait_is_byte_identical_to_sim() {
+    // Lockstep has no schedule: `scheduled` polls as `yield` does, and must change nothing.
+    lockstep_matches_sim("ls-sched", Law::Adrc, 10.0, |c| {
+        set_wait(c, WaitStrategy::Scheduled);
     });
 }
 
@@ -448,10 +447,8 @@ fn realtime_run(tag: &str, tune: impl FnOnce(&mut Config)) -> (f64, f64) {
 
 #[test]
 fn realtime_two_seconds_records_every_tick_within_bounds() {
-    // The shipped layout: `scheduled` everywhere, plant and controller on CPU 0. It sleeps
-    // most of each period.
-    let shares = realtime_run("rt", |_| {});
-    assert_slept("the default (wait = scheduled)", shares);
+    // The shipped layout: `yield` everywhere, plant and controller on CPU 0.
+    realtime_run("rt", |_| {});
 }
 
 /// `wait` on plant, controller and observer (the monitor drains on a timer whatever it says).
@@ -489,9 +486,11 @@ fn realtime_hybrid_wait_keeps_the_loop() {
 }
 
 #[test]
-fn realtime_yield_wait_keeps_the_loop() {
-    // Polling all period long: the same outcome bounds as the default.
-    realtime_run("rt-yield", |c| set_wait(c, WaitStrategy::Yield));
+fn realtime_scheduled_wait_keeps_the_loop_and_sleeps() {
+    // Sleeps until shortly before each input is due, then polls: the same outcome bounds as
+    // the polling default, at the CPU of a blocking wait.
+    let shares = realtime_run("rt-sched", |c| set_wait(c, WaitStrategy::Scheduled));
+    assert_slept("wait = scheduled", shares);
 }
 
 #[test]
