@@ -44,6 +44,11 @@ pub fn sleep_then_spin_until_ns(deadline_ns: u64, margin_ns: u64) -> u64 {
             sleep_until_ns(wake);
         }
     }
+    spin_until_ns(deadline_ns)
+}
+
+/// Spins until the CLOCK_MONOTONIC time `deadline_ns`; returns the time it got there.
+pub fn spin_until_ns(deadline_ns: u64) -> u64 {
     loop {
         let now = monotonic_ns();
         if now >= deadline_ns {

@@ -24,7 +24,7 @@
 
 use adrc_common::config::{Config, Mode, ProcessConfig, WaitStrategy};
 
-use crate::clock::{monotonic_ns, sleep_until_ns};
+use crate::clock::{monotonic_ns, sleep_until_ns, spin_until_ns};
 
 /// The longest single sleep, ns: a termination request (which interrupts the sleep, only for
 /// `clock_nanosleep` to resume it) is noticed within this, and a garbled prediction costs
@@ -252,13 +252,7 @@ pub fn sleep_then_spin_adaptive(due_ns: u64, margin: &mut Margin) -> u64 {
         sleep_until_ns(wake_ns);
         margin.observe(monotonic_ns(), due_ns);
     }
-    loop {
-        let now = monotonic_ns();
-        if now >= due_ns {
-            return now;
-        }
-        std::hint::spin_loop();
-    }
+    spin_until_ns(due_ns)
 }
 
 #[cfg(test)]
