@@ -5,11 +5,10 @@
 //! [`crate::Controller::on_state`] (law (16) or (17)); the benchmark's loop-shaped floor runs
 //! the very same loop with an answer that only copies fields.
 
-use adrc_common::config::{Config, Law, WaitStrategy};
+use adrc_common::config::{Config, Law};
 use adrc_common::sample::{Estimate, State, Torque};
-use adrc_ipc::channel::idle_aware;
 use adrc_ipc::clock::monotonic_ns;
-use adrc_ipc::pace::Pacer;
+use adrc_ipc::pace::{prepare_wait, Pacer};
 use adrc_ipc::service::Stream;
 use adrc_ipc::shell::warn_all;
 use adrc_ipc::{sched, LoopNode, Role};
@@ -46,10 +45,7 @@ pub fn run(
     let mut last_input_ns = monotonic_ns();
     while !stop() {
         // Spinning while the plant is gone would burn a core for nothing: back off when idle.
-        let strategy = idle_aware(wait, last_input_ns);
-        if let (WaitStrategy::Scheduled, Some(pacer)) = (strategy, pacer.as_mut()) {
-            pacer.sleep();
-        }
+        let strategy = prepare_wait(wait, last_input_ns, pacer.as_mut());
         let deadline = monotonic_ns() + SLICE_NS;
         let Some(state) = states.recv_until(strategy, budget_ns, deadline, Some)? else {
             continue;

@@ -24,6 +24,7 @@
 
 use adrc_common::config::{Config, Mode, ProcessConfig, WaitStrategy};
 
+use crate::channel::idle_aware;
 use crate::clock::{monotonic_ns, sleep_until_ns, spin_until_ns};
 
 /// The longest single sleep, ns: a termination request (which interrupts the sleep, only for
@@ -76,6 +77,17 @@ impl Margin {
     #[must_use]
     pub fn late_wakeups(&self) -> u64 {
         self.late_wakeups
+    }
+
+    /// A one-line account for an exit message: the final margin and the wake-ups that came
+    /// after `what` (the input, or the tick's due time).
+    #[must_use]
+    pub fn report(&self, what: &str) -> String {
+        format!(
+            "scheduled wait: margin {:.1} µs at the end, {} wake-up(s) after {what}",
+            self.margin_ns as f64 * 1e-3,
+            self.late_wakeups
+        )
     }
 
     /// Learns from one input: the pacer woke at `woke_ns` and the input was published (or, for
@@ -235,12 +247,23 @@ impl Pacer {
     /// A one-line account for the process's exit message.
     #[must_use]
     pub fn report(&self) -> String {
-        format!(
-            "scheduled wait: margin {:.1} µs at the end, {} wake-up(s) after the input",
-            self.margin.ns() as f64 * 1e-3,
-            self.margin.late_wakeups()
-        )
+        self.margin.report("the input")
     }
+}
+
+/// The strategy to wait for the next input with, having first slept to just before it is due
+/// when that strategy is `scheduled` and `pacer` knows when (the controller's and observer's
+/// loops): [`idle_aware`] of the configured one, given when the last input came.
+pub fn prepare_wait(
+    configured: WaitStrategy,
+    last_input_ns: u64,
+    pacer: Option<&mut Pacer>,
+) -> WaitStrategy {
+    let strategy = idle_aware(configured, last_input_ns);
+    if let (WaitStrategy::Scheduled, Some(pacer)) = (strategy, pacer) {
+        pacer.sleep();
+    }
+    strategy
 }
 
 /// Sleeps until `margin` before `due_ns`, then spins to it, adapting `margin` to how much

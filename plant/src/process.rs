@@ -115,12 +115,7 @@ pub fn run(prefix: &str, config: &Config, mut vehicle: impl Vehicle) -> Result<(
         states.send(&state)?;
         if protocol.is_last_tick() {
             if let Some(margin) = margin {
-                eprintln!(
-                    "{name}: scheduled wait: margin {:.1} µs at the end, {} wake-up(s) after the \
-                     tick was due",
-                    margin.ns() as f64 * 1e-3,
-                    margin.late_wakeups()
-                );
+                eprintln!("{name}: {}", margin.report("the tick was due"));
             }
             return Ok(());
         }
