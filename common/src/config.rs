@@ -347,7 +347,9 @@ pub struct ProcessConfig {
     pub core: Option<usize>,
     /// SCHED_FIFO priority 1–99; none when absent (needs CAP_SYS_NICE, warns if refused).
     pub fifo_priority: Option<i32>,
-    /// `mlockall` the process (warns if refused).
+    /// `mlockall(MCL_CURRENT | MCL_FUTURE)` the process before it creates its ports, so that
+    /// every page it will use is faulted in before the loop starts (warns if refused: no
+    /// CAP_IPC_LOCK and a `ulimit -l` below the process's ~25 MB).
     pub lock_memory: bool,
 }
 
@@ -359,6 +361,17 @@ impl ProcessConfig {
             core,
             fifo_priority: None,
             lock_memory: false,
+        }
+    }
+
+    /// The loop processes lock their memory: on this VM a page's first touch in the loop
+    /// (iceoryx2's sample slots are first used one after the other over the first seconds)
+    /// costs tens of µs, and locking faults every mapping in before tick 0 (docs/design.md,
+    /// Waiting and pinning).
+    fn locked(self) -> ProcessConfig {
+        ProcessConfig {
+            lock_memory: true,
+            ..self
         }
     }
 }
@@ -422,9 +435,10 @@ impl Default for RuntimeConfig {
             monitor_buffer_ticks: 4096,
             monitor_poll_ms: 5,
             status_interval_s: 1.0,
-            plant: ProcessConfig::with(WaitStrategy::Yield, Some(0)),
-            controller: ProcessConfig::with(WaitStrategy::Yield, Some(0)),
-            observer: ProcessConfig::with(WaitStrategy::Yield, Some(1)),
+            plant: ProcessConfig::with(WaitStrategy::Yield, Some(0)).locked(),
+            controller: ProcessConfig::with(WaitStrategy::Yield, Some(0)).locked(),
+            observer: ProcessConfig::with(WaitStrategy::Yield, Some(1)).locked(),
+            // Off the critical path, and its memory grows with the run: not locked.
             monitor: ProcessConfig::with(WaitStrategy::Block, Some(1)),
         }
     }

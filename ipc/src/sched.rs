@@ -55,7 +55,8 @@ pub fn apply(config: &ProcessConfig) -> Vec<String> {
         let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
         if rc != 0 {
             warnings.push(format!(
-                "mlockall refused ({}); pages may fault in the loop",
+                "mlockall refused ({}); pages fault in during the loop's first seconds \
+                 (run as root, raise `ulimit -l` above ~32 MB, or set lock_memory = false)",
                 std::io::Error::last_os_error()
             ));
         }
@@ -99,5 +100,41 @@ mod tests {
         let w = apply(&cfg);
         assert_eq!(w.len(), 1);
         assert!(w[0].contains("CPU 100000 does not exist"), "{w:?}");
+    }
+
+    /// `VmLck` of this process, kB.
+    fn locked_kb() -> u64 {
+        let status = std::fs::read_to_string("/proc/self/status").expect("/proc/self/status");
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmLck:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+            .expect("a VmLck line")
+    }
+
+    #[test]
+    fn the_loop_processes_lock_their_memory_by_default_or_say_why_not() {
+        let rt = adrc_common::config::RuntimeConfig::default();
+        for p in [&rt.plant, &rt.controller, &rt.observer] {
+            assert!(p.lock_memory, "{p:?}");
+        }
+        assert!(!rt.monitor.lock_memory, "the monitor grows with the run");
+        let w = apply(&ProcessConfig {
+            lock_memory: true,
+            ..ProcessConfig::default()
+        });
+        // Both ways are correct behaviour; silence with nothing locked is not.
+        match w.as_slice() {
+            [] => assert!(locked_kb() > 0, "mlockall succeeded but nothing is locked"),
+            [warning] => assert!(warning.contains("mlockall refused"), "{warning}"),
+            more => panic!("one warning at most: {more:?}"),
+        }
+        // A page mapped after the call is locked too (MCL_FUTURE): the ports come later.
+        if w.is_empty() {
+            let before = locked_kb();
+            let pages = std::hint::black_box(vec![1u8; 4 << 20]);
+            assert!(locked_kb() >= before + 4000, "a new 4 MB mapping is locked");
+            drop(pages);
+        }
     }
 }
