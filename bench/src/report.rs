@@ -499,36 +499,52 @@ fn floor_goals(out: &mut String, entries: &[Entry]) {
     }
 }
 
-/// `scheduled` at 1 kHz against polling (`yield`) on the default layout in the same sweep
+/// `scheduled` at 1 kHz against polling (`yield`) on the default layout in the same series
 /// (issue 11): total CPU ≤ 30 % (of 100 × the CPUs) with a median p99 ≤ 1.5× the poller's.
+/// Judged on the 60 s runs when the benchmark has both (a 60 s p99 rests on 600 ticks per
+/// run, a 4 s one on 40, within the first seconds' start-up); the sweep's pair is shown
+/// beside it, and judges when there is no long pair (`--quick`).
 fn scheduled_goal(out: &mut String, entries: &[Entry]) {
     let (_, dpin) = crate::plan::default_label();
-    let row = |wait: &str| {
-        entries.iter().find(|e| {
-            e.group == group::SWEEP_1K && e.kind == "adrc" && e.wait == wait && e.pinning == dpin
-        })
+    let pair = |group: &str| {
+        let row = |wait: &str| {
+            entries.iter().find(|e| {
+                e.group == group
+                    && e.kind == "adrc"
+                    && e.wait == wait
+                    && e.pinning == dpin
+                    && e.rate_hz == Some(1000.0)
+            })
+        };
+        let (s, d) = (row("scheduled")?, row("yield")?);
+        let (ls, ld) = (s.latency_ns?, d.latency_ns?);
+        (s.name != d.name).then_some((s, d, ls.p99, ld.p99))
     };
-    let (Some(s), Some(d)) = (row("scheduled"), row("yield")) else {
-        return;
-    };
-    if s.name == d.name {
-        return;
+    let long = pair(group::LONG);
+    let sweep = pair(group::SWEEP_1K);
+    let judged = long.or(sweep);
+    for (i, (s, d, p99_s, p99_d)) in [long, sweep].into_iter().flatten().enumerate() {
+        let cpu = s.cpu_percent.get("total").copied().unwrap_or(f64::INFINITY);
+        let ratio = p99_s as f64 / p99_d.max(1) as f64;
+        let ok = cpu <= 30.0 && ratio <= 1.5;
+        let verdict = if judged.is_some_and(|j| j.0.name == s.name) {
+            format!("**{}**", met(ok))
+        } else {
+            format!("{} (not judged: the 60 s pair above is)", met(ok))
+        };
+        let _ = writeln!(
+            out,
+            "{}`scheduled` at 1 kHz, {:.0} s runs: total CPU ≤ 30 % with median p99 ≤ 1.5× \
+             polling (`yield`)'s: {verdict} — `{}`: CPU {cpu:.0} % (`yield` {:.0} %), p99 {} µs \
+             against {} µs ({ratio:.2}×)",
+            if i == 0 { "- " } else { "  - " },
+            s.duration_s,
+            s.name,
+            d.cpu_percent.get("total").copied().unwrap_or(0.0),
+            cell_us(p99_s),
+            cell_us(p99_d),
+        );
     }
-    let (Some(ls), Some(ld)) = (s.latency_ns, d.latency_ns) else {
-        return;
-    };
-    let cpu = s.cpu_percent.get("total").copied().unwrap_or(f64::INFINITY);
-    let ratio = ls.p99 as f64 / ld.p99.max(1) as f64;
-    let _ = writeln!(
-        out,
-        "- `scheduled` at 1 kHz: total CPU ≤ 30 % with median p99 ≤ 1.5× polling (`yield`)'s: \
-         **{}** — `{}`: CPU {cpu:.0} % (`yield` {:.0} %), p99 {} µs against {} µs ({ratio:.2}×)",
-        met(cpu <= 30.0 && ratio <= 1.5),
-        s.name,
-        d.cpu_percent.get("total").copied().unwrap_or(0.0),
-        cell_us(ls.p99),
-        cell_us(ld.p99),
-    );
 }
 
 /// The issue's goals, judged from the entries.
