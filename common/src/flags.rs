@@ -30,6 +30,17 @@ pub const END_OF_RUN: u32 = 1 << 10;
 /// and re-anchored it here (its simulated time now lags the wall clock by the slip).
 pub const SCHEDULE_SLIPPED: u32 = 1 << 11;
 
+/// Torque, Estimate: published by replica B of its role, the standby started by `--standby`
+/// (docs/design.md, Hot standby); clear for replica A and in runs without a standby.
+pub const REPLICA_B: u32 = 1 << 12;
+/// State: the torque applied over the previous interval came from controller replica B.
+pub const SERVED_BY_B: u32 = 1 << 13;
+/// Torque: the estimate fed forward came from observer replica B.
+pub const ESTIMATE_FROM_B: u32 = 1 << 14;
+/// The bits that say which replica published or served, not what was computed: `ticks.csv`
+/// shows them in its `serving` column, not in `flags`, so that a failover changes nothing else.
+pub const REPLICA_BITS: u32 = REPLICA_B | SERVED_BY_B | ESTIMATE_FROM_B;
+
 /// The saturation bit of axis `i` (0-based).
 #[must_use]
 pub const fn saturated(i: usize) -> u32 {

@@ -10,6 +10,7 @@
 //! * [`sample`]: the fixed-layout samples the processes exchange (docs/design.md, Samples);
 //! * [`flags`]: the bits carried in every sample's `flags`;
 //! * [`gate`]: the admission of a sample (finite, of the current epoch, in tick order);
+//! * [`replica`]: hot standby, the choice between two replicas' samples of a tick;
 //! * [`ticks_csv`]: the columns of the per-tick log `ticks.csv`.
 //!
 //! ```
@@ -25,5 +26,6 @@ pub mod config;
 pub mod flags;
 pub mod gate;
 pub mod proposition2;
+pub mod replica;
 pub mod sample;
 pub mod ticks_csv;
