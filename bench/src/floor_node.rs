@@ -15,6 +15,7 @@
 
 use adrc_common::config::Law;
 use adrc_common::flags;
+use adrc_common::replica::Replica;
 use adrc_common::sample::{Estimate, Header, State, Torque};
 use adrc_ipc::shell::CommonArgs;
 use adrc_plant::process::Vehicle;
@@ -60,9 +61,11 @@ pub fn run(args: &FloorNodeArgs) -> Result<()> {
         }
         // Law (16)'s protocol: in lockstep it waits for Estimate(k), as the real controller does.
         FloorRole::Controller => {
-            adrc_controller::process::run(prefix, &config, Law::Adrc, echo_torque)
+            adrc_controller::process::run(prefix, &config, Law::Adrc, Replica::A, echo_torque)
         }
-        FloorRole::Observer => adrc_observer::process::run(prefix, &config, echo_estimate),
+        FloorRole::Observer => {
+            adrc_observer::process::run(prefix, &config, Replica::A, echo_estimate)
+        }
     }
 }
 

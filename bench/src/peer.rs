@@ -230,7 +230,7 @@ fn plant_side<E: Endpoint<State, Torque>>(
                 let got = loop {
                     match ep.recv_until(wait, budget_ns, until)? {
                         Some(t) => {
-                            if let Some(t) = protocol.admit(t) {
+                            if let Some(t) = protocol.admit(t, monotonic_ns()) {
                                 break Some(t);
                             }
                         }

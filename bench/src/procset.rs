@@ -689,6 +689,7 @@ pub fn run_pair(bins: &Bins, spec: &PairSpec, prefix: &str, dir: &Path) -> Resul
     let peer = |name: &str, role: Option<Role>, core: Option<usize>| Spec {
         name: name.to_string(),
         role,
+        replica: adrc_common::replica::Replica::A,
         program: bins.me.clone(),
         args: side(name, core),
         policy: RestartPolicy::default(),

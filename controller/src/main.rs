@@ -6,6 +6,7 @@
 use std::process::ExitCode;
 
 use adrc_common::config::Law;
+use adrc_common::replica::Replica;
 use adrc_controller::{process, Controller};
 use adrc_ipc::shell::{exit_code, CommonArgs};
 use anyhow::Result;
@@ -25,9 +26,13 @@ fn run(args: &Args) -> Result<()> {
         None => config.controller.law,
     };
     let mut controller = Controller::new(&config, law)?;
-    process::run(&args.common.prefix, &config, law, |state, estimate| {
-        controller.on_state(state, estimate)
-    })
+    process::run(
+        &args.common.prefix,
+        &config,
+        law,
+        args.replica,
+        |state, estimate| controller.on_state(state, estimate),
+    )
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -48,4 +53,8 @@ struct Args {
     /// Control law (default: `controller.law` of the config).
     #[arg(long, value_enum)]
     law: Option<LawArg>,
+    /// Which replica this is: `a`, or `b` for the hot standby (its node is `controller-b`,
+    /// its Torque samples say so; docs/design.md, Hot standby).
+    #[arg(long, default_value = "a")]
+    replica: Replica,
 }

@@ -234,6 +234,21 @@ impl RecentEstimates {
             .any(|e| e.header.epoch == epoch && e.header.tick == tick)
     }
 
+    /// The estimates of `epoch` kept for ticks before `tick`, oldest first.
+    pub fn older_than(&self, epoch: u64, tick: u64) -> impl Iterator<Item = &Estimate> {
+        self.kept
+            .iter()
+            .filter(move |e| e.header.epoch == epoch && e.header.tick < tick)
+    }
+
+    /// `Estimate(tick)` of `epoch`, if it has arrived.
+    #[must_use]
+    pub fn get(&self, epoch: u64, tick: u64) -> Option<&Estimate> {
+        self.kept
+            .iter()
+            .find(|e| e.header.epoch == epoch && e.header.tick == tick)
+    }
+
     /// The newest estimate of `epoch` meant for a tick ≤ `tick`.
     #[must_use]
     pub fn newest_for(&self, epoch: u64, tick: u64) -> Option<&Estimate> {

@@ -6,6 +6,7 @@
 //! the very same loop with an answer that only copies fields.
 
 use adrc_common::config::{Config, Law};
+use adrc_common::replica::Replica;
 use adrc_common::sample::{Estimate, State, Torque};
 use adrc_ipc::clock::monotonic_ns;
 use adrc_ipc::pace::{prepare_wait, Pacer};
@@ -19,25 +20,26 @@ use crate::protocol::{Decision, TickProtocol, ESTIMATES_KEPT, TORQUE_SUBSCRIBERS
 /// Waits are cut into slices this long so that SIGINT/SIGTERM is noticed while idle.
 const SLICE_NS: u64 = 50_000_000;
 
-/// Runs the controller's loop on `prefix` with `config` until a termination request,
-/// answering each admitted State (and the newest estimate, if any) with `answer`, for `law`
-/// (which decides whether lockstep waits for the estimate).
+/// Runs replica `replica` of the controller's loop on `prefix` with `config` until a
+/// termination request, answering each admitted State (and the serving observer's estimate,
+/// if any) with `answer`, for `law` (which decides whether lockstep waits for the estimate).
 pub fn run(
     prefix: &str,
     config: &Config,
     law: Law,
+    replica: Replica,
     mut answer: impl FnMut(&State, Option<&Estimate>) -> Torque,
 ) -> Result<()> {
     let rt = &config.runtime;
     warn_all("controller", &sched::apply(&rt.controller));
-    let node = LoopNode::new(prefix, Role::Controller, config)?;
+    let node = LoopNode::replica(prefix, Role::Controller, replica, config)?;
     let listen = rt.controller.wait.needs_notification();
     // Newest state only: a controller that fell behind answers the current tick, not old ones.
     let states = node.inbox::<State>(Stream::State, 1, listen)?;
     let estimates = node.inbox::<Estimate>(Stream::Estimate, ESTIMATES_KEPT, listen)?;
     let notify = rt.plant.wait.needs_notification() || rt.observer.wait.needs_notification();
     let torques = node.outbox::<Torque>(Stream::Torque, notify)?;
-    let mut protocol = TickProtocol::new(config, law);
+    let mut protocol = TickProtocol::new(config, law).with_replica(replica);
     let (wait, budget_ns) = (rt.controller.wait, rt.controller.spin_budget_us * 1000);
     let stop = || node.termination_requested();
     let mut pacer = Pacer::for_process(config, &rt.controller);
@@ -71,10 +73,14 @@ pub fn run(
             if stop() {
                 return Ok(());
             }
-            let until_ns = monotonic_ns() + SLICE_NS;
+            let now_ns = monotonic_ns();
+            let until_ns = protocol.estimate_wait_until_ns(now_ns, now_ns + SLICE_NS);
             let next = estimates
                 .recv_until(wait, budget_ns, until_ns, |e| Some(protocol.on_estimate(e)))?;
-            decision = next.unwrap_or(decision);
+            decision = match next {
+                Some(d) => d,
+                None => protocol.estimate_wait_timed_out(monotonic_ns()),
+            };
         }
         let compute_start_ns = monotonic_ns();
         // Nothing to answer: the State was rejected (and counted).
@@ -86,6 +92,17 @@ pub fn run(
     }
     if let Some(pacer) = &pacer {
         eprintln!("controller: {}", pacer.report());
+    }
+    let (serving, served) = protocol.serving_observer();
+    if served.ticks[1] > 0 || served.failovers > 0 {
+        eprintln!(
+            "controller: estimates from observer a for {} ticks, b for {}; {} failover(s), \
+             observer {} serving at the end",
+            served.ticks[0],
+            served.ticks[1],
+            served.failovers,
+            serving.letter()
+        );
     }
     Ok(())
 }

@@ -38,7 +38,9 @@
 //! ```
 
 use adrc_common::config::{Config, Law, Mode};
+use adrc_common::flags;
 use adrc_common::gate::{Rejection, TickGate, Verdict};
+use adrc_common::replica::{Replica, Replicated, Served, Standby};
 use adrc_common::sample::{Estimate, State, Torque};
 use adrc_ipc::service::role_names;
 use adrc_ipc::Role;
@@ -51,6 +53,11 @@ pub const TORQUE_SUBSCRIBERS: &[Role] = &[Role::Plant, Role::Observer, Role::Mon
 /// Recent estimates kept to pick the newest one with tick ≤ k (also the depth of the
 /// controller's Estimate queue).
 pub const ESTIMATES_KEPT: usize = 8;
+
+/// Lockstep with a standby observer: once its `Estimate(k)` is there, how much longer the
+/// controller waits for the serving observer's before it fails over (as the plant does for
+/// Torque, and for the same reason: docs/design.md, Hot standby).
+pub const LOCKSTEP_FAILOVER_NS: u64 = 20_000_000;
 
 /// What the shell does next with the State it is answering.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -100,7 +107,17 @@ pub struct TickProtocol {
     waits_for_inputs: bool,
     startup_timeout_s: f64,
     state_gate: TickGate,
-    recent: RecentEstimates,
+    /// Each observer replica's recent estimates (index [`Replica::index`]).
+    recent: [RecentEstimates; 2],
+    /// Which observer replica's `Estimate(k)` feeds tick k.
+    standby: Standby<Estimate>,
+    /// The estimate chosen for the pending State, once its phase is Ready.
+    chosen: Option<Estimate>,
+    /// Lockstep: when the standby observer's `Estimate(k)` was first seen while the serving
+    /// one's was missing (the failover timer).
+    standby_since_ns: Option<u64>,
+    /// This controller's replica, named in every Torque it publishes.
+    replica: Replica,
     pending: Option<Pending>,
     phase: Phase,
 }
@@ -114,10 +131,30 @@ impl TickProtocol {
             waits_for_inputs: rt.mode == Mode::Lockstep && law == Law::Adrc,
             startup_timeout_s: rt.startup_timeout_s,
             state_gate: TickGate::new(),
-            recent: RecentEstimates::new(ESTIMATES_KEPT),
+            recent: [
+                RecentEstimates::new(ESTIMATES_KEPT),
+                RecentEstimates::new(ESTIMATES_KEPT),
+            ],
+            standby: Standby::new(),
+            chosen: None,
+            standby_since_ns: None,
+            replica: Replica::A,
             pending: None,
             phase: Phase::Idle,
         }
+    }
+
+    /// The protocol of replica `replica` of the controller (`--replica`).
+    #[must_use]
+    pub fn with_replica(mut self, replica: Replica) -> TickProtocol {
+        self.replica = replica;
+        self
+    }
+
+    /// The observer replica that serves now, and the counts of who served.
+    #[must_use]
+    pub fn serving_observer(&self) -> (Replica, Served) {
+        (self.standby.serving(), self.standby.served())
     }
 
     /// Whether this run waits for its inputs (lockstep with law (16)).
@@ -136,6 +173,8 @@ impl TickProtocol {
             return Decision::Reject(why);
         }
         self.pending = Some(Pending { state, received_ns });
+        self.chosen = None;
+        self.standby_since_ns = None;
         // Tick 0 starts an epoch (the first run, or a restarted plant). Torque samples are not
         // kept for late joiners: an observer that subscribes after Torque(0) would never
         // produce Estimate(1) and lockstep would stall, so the epoch starts only once plant,
@@ -178,10 +217,33 @@ impl TickProtocol {
     /// it is ignored (the shell takes estimates only after a State).
     pub fn on_estimate(&mut self, estimate: Estimate) -> Decision {
         if let Some(epoch) = self.state_gate.epoch() {
-            self.recent.keep(estimate, epoch);
+            self.recent[estimate.replica().index()].keep(estimate, epoch);
         }
         if self.phase == Phase::Estimate && self.has_own_estimate() {
-            self.phase = Phase::Ready;
+            self.ready(false);
+        }
+        self.decision()
+    }
+
+    /// Lockstep, waiting for `Estimate(k)`, at `now_ns`: until when to wait before the next
+    /// look — the end of the shell's slice `slice_end_ns`, or the failover once the standby
+    /// observer's `Estimate(k)` has waited [`LOCKSTEP_FAILOVER_NS`] for the serving one's.
+    pub fn estimate_wait_until_ns(&mut self, now_ns: u64, slice_end_ns: u64) -> u64 {
+        if self.phase == Phase::Estimate && self.standby_has_own_estimate() {
+            let since = *self.standby_since_ns.get_or_insert(now_ns);
+            return slice_end_ns.min(since + LOCKSTEP_FAILOVER_NS);
+        }
+        slice_end_ns
+    }
+
+    /// Lockstep, the wait for the serving observer's `Estimate(k)` timed out at `now_ns`:
+    /// compute with the standby's once the failover is due (a failover), else wait on.
+    pub fn estimate_wait_timed_out(&mut self, now_ns: u64) -> Decision {
+        let due = self
+            .standby_since_ns
+            .is_some_and(|t| now_ns >= t + LOCKSTEP_FAILOVER_NS);
+        if self.phase == Phase::Estimate && due && self.standby_has_own_estimate() {
+            self.ready(true);
         }
         self.decision()
     }
@@ -192,13 +254,44 @@ impl TickProtocol {
     pub fn estimates_taken(&mut self) -> Decision {
         if self.phase == Phase::TakeEstimates {
             let tick = self.pending.as_ref().map_or(0, |p| p.state.header.tick);
-            self.phase = if self.waits_for_inputs && tick > 0 && !self.has_own_estimate() {
-                Phase::Estimate
+            if self.waits_for_inputs && tick > 0 && !self.has_own_estimate() {
+                self.phase = Phase::Estimate;
             } else {
-                Phase::Ready
-            };
+                // Realtime never waits: a serving observer without Estimate(k) is given up on.
+                self.ready(!self.waits_for_inputs);
+            }
         }
         self.decision()
+    }
+
+    /// The pending State's inputs are complete: chooses its estimate. `given_up`: the serving
+    /// observer's `Estimate(k)` is not to be waited for, so the standby's (in sync) serves.
+    fn ready(&mut self, given_up: bool) {
+        self.phase = Phase::Ready;
+        let Some(p) = self.pending.as_ref() else {
+            return;
+        };
+        let (epoch, k) = (p.state.header.epoch, p.state.header.tick);
+        self.standby.begin(epoch, k);
+        let serving = self.standby.serving();
+        // The other replica's copies of earlier ticks that came after those ticks' choice
+        // (a copy already compared is a duplicate to the choice, and ignored).
+        for late in self.recent[serving.other().index()].older_than(epoch, k) {
+            self.standby.offer(*late);
+        }
+        for r in Replica::ALL {
+            if let Some(e) = self.recent[r.index()].get(epoch, k) {
+                self.standby.offer(*e);
+            }
+        }
+        self.chosen = match self.standby.choice(given_up) {
+            Some(r) => Some(self.standby.take(r)),
+            // No Estimate(k) to serve: the serving observer's newest older one (it may be too
+            // old to use: the law judges its age).
+            None => self.recent[self.standby.serving().index()]
+                .newest_for(epoch, k)
+                .copied(),
+        };
     }
 
     /// The decision for the State being answered.
@@ -224,8 +317,7 @@ impl TickProtocol {
             .pending
             .as_ref()
             .filter(|_| self.phase == Phase::Ready)?;
-        let (epoch, k) = (p.state.header.epoch, p.state.header.tick);
-        Some((&p.state, self.recent.newest_for(epoch, k)))
+        Some((&p.state, self.chosen.as_ref()))
     }
 
     /// `Torque(k)` as published, from the controller's output `torque`: the State's publish and
@@ -240,6 +332,10 @@ impl TickProtocol {
         }
         torque.header.rejected_samples = self.rejected() as u32;
         torque.header.publish_ns = publish_ns;
+        torque.header.flags |= self.replica.flag();
+        if self.chosen.is_some_and(|e| e.replica() == Replica::B) {
+            torque.header.flags |= flags::ESTIMATE_FROM_B;
+        }
         torque.compute_ns = publish_ns.saturating_sub(compute_start_ns);
         self.phase = Phase::Idle;
         torque
@@ -248,14 +344,24 @@ impl TickProtocol {
     /// Samples rejected so far: States and estimates.
     #[must_use]
     pub fn rejected(&self) -> u64 {
-        self.state_gate.rejected().total() + self.recent.rejected()
+        self.state_gate.rejected().total() + self.recent.iter().map(|r| r.rejected()).sum::<u64>()
     }
 
-    /// Whether `Estimate(k)` of the pending State's epoch has arrived.
+    /// Whether the serving observer's `Estimate(k)` of the pending State's epoch has arrived.
     fn has_own_estimate(&self) -> bool {
+        self.replica_has_own_estimate(self.standby.serving())
+    }
+
+    /// Whether the standby observer's `Estimate(k)` has arrived and it is in sync.
+    fn standby_has_own_estimate(&self) -> bool {
+        let other = self.standby.serving().other();
+        self.standby.in_sync(other) && self.replica_has_own_estimate(other)
+    }
+
+    fn replica_has_own_estimate(&self, r: Replica) -> bool {
         self.pending
             .as_ref()
-            .is_some_and(|p| self.recent.has(p.state.header.epoch, p.state.header.tick))
+            .is_some_and(|p| self.recent[r.index()].has(p.state.header.epoch, p.state.header.tick))
     }
 }
 

@@ -6,6 +6,7 @@ use std::fmt::Debug;
 use std::time::Duration;
 
 use adrc_common::config::Config as LoopConfig;
+use adrc_common::replica::Replica;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 
@@ -25,8 +26,8 @@ pub enum IpcError {
     /// Another process of the same role is running under this prefix.
     #[error("another {role} is already running with prefix {prefix:?}; stop it or pick another --prefix")]
     RoleTaken {
-        /// The role.
-        role: &'static str,
+        /// The role (and replica: `controller-b`).
+        role: String,
         /// The prefix.
         prefix: String,
     },
@@ -186,9 +187,22 @@ impl LoopNode {
     ///
     /// Refuses with [`IpcError::RoleTaken`] when a live process already holds the role.
     pub fn new(prefix: &str, role: Role, config: &LoopConfig) -> Result<LoopNode, IpcError> {
+        LoopNode::replica(prefix, role, Replica::A, config)
+    }
+
+    /// As [`LoopNode::new`], for replica `replica` of `role` (docs/design.md, Hot standby):
+    /// replica A is the role itself (node `controller`), B its standby (node `controller-b`),
+    /// each unique in the run.
+    pub fn replica(
+        prefix: &str,
+        role: Role,
+        replica: Replica,
+        config: &LoopConfig,
+    ) -> Result<LoopNode, IpcError> {
         let cfg = iceoryx_config(prefix)?;
+        let name = format!("{}{}", role.name(), replica.suffix());
         let node = NodeBuilder::new()
-            .name(&NodeName::new(role.name()).map_err(|e| iox("node name", e))?)
+            .name(&NodeName::new(&name).map_err(|e| iox("node name", e))?)
             .config(&cfg)
             .create::<ipc::Service>()
             .map_err(|e| iox(format!("creating the {} node", role.name()), e))?;
@@ -203,17 +217,17 @@ impl LoopNode {
             _role_lock: None,
         };
         if role != Role::Injector {
-            n._role_lock = Some(n.take_role(role)?);
+            n._role_lock = Some(n.take_role(&name)?);
         }
         Ok(n)
     }
 
-    /// One notifier slot per role: a second process of the same role cannot get it.
-    fn take_role(&self, role: Role) -> Result<Notifier<ipc::Service>, IpcError> {
-        let name = self.service_name(&format!("role/{}", role.name()))?;
+    /// One notifier slot per role (and replica): a second process of it cannot get it.
+    fn take_role(&self, name: &str) -> Result<Notifier<ipc::Service>, IpcError> {
+        let service = self.service_name(&format!("role/{name}"))?;
         let svc = self
             .node
-            .service_builder(&name)
+            .service_builder(&service)
             .event()
             .max_notifiers(1)
             .max_listeners(4)
@@ -222,7 +236,7 @@ impl LoopNode {
         svc.notifier_builder().create().map_err(|e| match e {
             iceoryx2::port::notifier::NotifierCreateError::ExceedsMaxSupportedNotifiers => {
                 IpcError::RoleTaken {
-                    role: role.name(),
+                    role: name.to_string(),
                     prefix: self.prefix.clone(),
                 }
             }
@@ -266,8 +280,9 @@ impl LoopNode {
         self.node
             .service_builder(&name)
             .publish_subscribe::<T>()
-            // One real publisher plus the test injector; the role lock keeps roles unique.
-            .max_publishers(2)
+            // Two replicas (hot standby) plus the test injector; the role lock keeps each
+            // replica unique.
+            .max_publishers(3)
             .max_subscribers(6)
             .max_nodes(12)
             // Every publisher keeps its last `monitor_buffer_ticks` samples, so that a monitor
@@ -457,6 +472,26 @@ pub struct Liveness {
     /// different id than at the last reading means the process was restarted in between,
     /// however short its absence.
     pub node_ids: [Option<NodeId>; 4],
+    /// A live standby (replica B) node exists: controller, observer.
+    pub standby: [bool; 2],
+    /// The live standby node's id: controller, observer.
+    pub standby_node_ids: [Option<NodeId>; 2],
+}
+
+impl Liveness {
+    /// Whether replica `replica` of `role` has a live node.
+    #[must_use]
+    pub fn is_alive(&self, role: Role, replica: Replica) -> bool {
+        match (role, replica) {
+            (Role::Plant, Replica::A) => self.plant,
+            (Role::Controller, Replica::A) => self.controller,
+            (Role::Observer, Replica::A) => self.observer,
+            (Role::Monitor, Replica::A) => self.monitor,
+            (Role::Controller, Replica::B) => self.standby[0],
+            (Role::Observer, Replica::B) => self.standby[1],
+            _ => false,
+        }
+    }
 }
 
 /// Lists the nodes of a run; dead ones are cleaned on the way.
@@ -464,6 +499,16 @@ pub fn liveness(prefix: &str) -> Result<Liveness, IpcError> {
     let cfg = iceoryx_config(prefix)?;
     let mut l = Liveness::default();
     sweep_nodes(&cfg, |name, id| {
+        let standby = match name {
+            Some("controller-b") => Some(0),
+            Some("observer-b") => Some(1),
+            _ => None,
+        };
+        if let Some(i) = standby {
+            l.standby[i] = true;
+            l.standby_node_ids[i] = Some(id);
+            return;
+        }
         let slot = match name {
             Some("plant") => (&mut l.plant, 0),
             Some("controller") => (&mut l.controller, 1),

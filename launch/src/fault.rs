@@ -9,7 +9,9 @@
 use std::fmt;
 use std::str::FromStr;
 
-use crate::set::Role;
+use adrc_common::replica::Replica;
+
+use crate::set::{parse_process_name, process_name, Role};
 
 /// What a fault does to its process.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -63,17 +65,27 @@ impl When {
 pub struct Fault {
     /// What.
     pub action: Action,
-    /// To which process.
+    /// To which process: its role,
     pub role: Role,
+    /// and which replica of it (B: the standby, `controller-b`).
+    pub replica: Replica,
     /// When.
     pub when: When,
+}
+
+impl Fault {
+    /// The process it targets: `controller`, `observer-b`.
+    #[must_use]
+    pub fn process(&self) -> &'static str {
+        process_name(self.role, self.replica)
+    }
 }
 
 /// A `--fault` that does not parse.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error(
     "bad --fault '{0}': use kill:NAME@WHEN, freeze:NAME@WHEN+D or restart:NAME@WHEN (NAME: \
-     plant, controller, observer, monitor; WHEN: T seconds or kN for tick N; D in s)"
+     plant, controller, observer, monitor, controller-b, observer-b; WHEN: T seconds or kN for tick N; D in s)"
 )]
 pub struct FaultParseError(pub String);
 
@@ -94,7 +106,7 @@ impl FromStr for Fault {
         let bad = || FaultParseError(spec.to_string());
         let (action, rest) = spec.split_once(':').ok_or_else(bad)?;
         let (name, when) = rest.split_once('@').ok_or_else(bad)?;
-        let role = Role::from_name(name).ok_or_else(bad)?;
+        let (role, replica) = parse_process_name(name).ok_or_else(bad)?;
         let (when, action) = match action {
             "kill" => (when, Action::Kill),
             "restart" => (when, Action::Restart),
@@ -112,13 +124,18 @@ impl FromStr for Fault {
             Some(_) => return Err(bad()),
             None => When::Seconds(seconds(when).ok_or_else(bad)?),
         };
-        Ok(Fault { action, role, when })
+        Ok(Fault {
+            action,
+            role,
+            replica,
+            when,
+        })
     }
 }
 
 impl fmt::Display for Fault {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}:{}@", self.action.name(), self.role.name())?;
+        write!(f, "{}:{}@", self.action.name(), self.process())?;
         match self.when {
             When::Seconds(s) => write!(f, "{s}")?,
             When::Ticks(n) => write!(f, "k{n}")?,
@@ -142,8 +159,16 @@ mod tests {
             Fault {
                 action: Action::Kill,
                 role: Role::Controller,
+                replica: Replica::A,
                 when: When::Seconds(2.5)
             }
+        );
+        let f: Fault = "kill:observer-b@k10".parse().unwrap();
+        assert_eq!((f.role, f.replica), (Role::Observer, Replica::B));
+        assert_eq!(f.to_string(), "kill:observer-b@k10");
+        assert!(
+            "kill:plant-b@1".parse::<Fault>().is_err(),
+            "the plant has no standby"
         );
         let f: Fault = "freeze:observer@k3000+0.3".parse().unwrap();
         assert_eq!(f.action, Action::Freeze { duration_s: 0.3 });

@@ -60,6 +60,8 @@ pub struct Options {
     pub figures: bool,
     /// The process set (`None`: the built-in default, config/processes.toml).
     pub processes: Option<PathBuf>,
+    /// Roles to add a hot standby to (`--standby controller,observer`).
+    pub standby: Vec<Role>,
     /// The restart policy of processes without one of their own.
     pub restart: RestartPolicy,
     /// Faults to inject.
@@ -136,6 +138,19 @@ pub fn launch(opts: &Options) -> Result<u8> {
         None => Ok(ProcessSet::default()),
     }
     .map_err(|e| Usage(format!("invalid process set, nothing was started: {e}")))?;
+    let set = set
+        .with_standby(&opts.standby)
+        .map_err(|e| Usage(format!("{e}; nothing was started")))?;
+    for f in &opts.faults {
+        if !set.process.iter().any(|e| e.name() == f.process()) {
+            return Err(Usage(format!(
+                "--fault {f}: no process {} in this run (a standby needs --standby); nothing \
+                 was started",
+                f.process()
+            ))
+            .into());
+        }
+    }
     for e in &set.process {
         let program = e.program(&opts.bin_dir);
         if !program.is_file() {
@@ -401,7 +416,7 @@ fn schedule(faults: &[Fault], period_s: f64, t0_ns: u64) -> Vec<Due> {
 
 /// Carries out one step of a fault; returns the freeze's resumption.
 fn inject(sup: &mut Supervisor, d: Due) -> Result<Option<Due>> {
-    let name = d.fault.role.name();
+    let name = d.fault.process();
     if let Some(pid) = d.resume {
         // SAFETY: kill(2) with SIGCONT on the pid this fault froze; no memory involved.
         unsafe {

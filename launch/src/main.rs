@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use adrc_common::config::{Law, Mode};
 use adrc_launch::fault::Fault;
 use adrc_launch::launch::{launch, Options, Usage};
-use adrc_launch::set::{Restart, RestartPolicy};
+use adrc_launch::set::{Restart, RestartPolicy, Role};
 use adrc_launch::signals::install_signal_flag;
 use clap::{Parser, ValueEnum};
 
@@ -56,6 +56,10 @@ struct Args {
     /// The process set (default: the built-in one, as config/processes.toml).
     #[arg(long, value_name = "FILE")]
     processes: Option<PathBuf>,
+    /// Runs a hot standby of these roles beside them (controller, observer): a second
+    /// replica fed the same samples, which serves when the first fails (docs/faults.md).
+    #[arg(long, value_name = "ROLES", value_delimiter = ',', value_parser = standby_role)]
+    standby: Vec<Role>,
     /// Restart policy of processes without one in the process set.
     #[arg(long, value_enum, default_value = "never")]
     restart: RestartArg,
@@ -142,6 +146,7 @@ fn main() -> ExitCode {
         }),
         figures: !args.no_figures,
         processes: args.processes,
+        standby: args.standby,
         restart: RestartPolicy {
             restart: match args.restart {
                 RestartArg::Never => Restart::Never,
@@ -163,5 +168,15 @@ fn main() -> ExitCode {
             eprintln!("launch: error: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// A `--standby` role: the controller or the observer.
+fn standby_role(name: &str) -> Result<Role, String> {
+    match Role::from_name(name) {
+        Some(r) if r.has_standby() => Ok(r),
+        _ => Err(format!(
+            "`{name}` has no standby: --standby takes controller, observer or both"
+        )),
     }
 }

@@ -15,6 +15,7 @@
 
 use std::path::{Path, PathBuf};
 
+use adrc_common::replica::Replica;
 use serde::{Deserialize, Serialize};
 
 /// A role of the loop: what the process computes and which iceoryx2 node it brings up.
@@ -52,6 +53,45 @@ impl Role {
     pub fn from_name(name: &str) -> Option<Role> {
         Role::ALL.into_iter().find(|r| r.name() == name)
     }
+
+    /// Whether the role can have a hot standby (replica B): the controller and the observer,
+    /// whose outputs are deterministic functions of the samples (docs/design.md, Hot standby).
+    #[must_use]
+    pub fn has_standby(self) -> bool {
+        matches!(self, Role::Controller | Role::Observer)
+    }
+
+    /// The IPC crate's name for the role.
+    #[must_use]
+    pub fn ipc(self) -> adrc_ipc::Role {
+        match self {
+            Role::Plant => adrc_ipc::Role::Plant,
+            Role::Controller => adrc_ipc::Role::Controller,
+            Role::Observer => adrc_ipc::Role::Observer,
+            Role::Monitor => adrc_ipc::Role::Monitor,
+        }
+    }
+}
+
+/// The name of replica `replica` of `role`: `controller`, `controller-b`; also its binary's
+/// log, pid file and iceoryx2 node name.
+#[must_use]
+pub fn process_name(role: Role, replica: Replica) -> &'static str {
+    match (role, replica) {
+        (Role::Controller, Replica::B) => "controller-b",
+        (Role::Observer, Replica::B) => "observer-b",
+        (role, _) => role.name(),
+    }
+}
+
+/// The role and replica a process name names (`observer-b`), if any.
+#[must_use]
+pub fn parse_process_name(name: &str) -> Option<(Role, Replica)> {
+    Role::ALL
+        .into_iter()
+        .flat_map(|r| Replica::ALL.map(|x| (r, x)))
+        .filter(|&(r, x)| x == Replica::A || r.has_standby())
+        .find(|&(r, x)| process_name(r, x) == name)
 }
 
 /// What happens when a process ends with a failure (a non-zero status or a signal).
@@ -104,6 +144,10 @@ impl Default for RestartPolicy {
 pub struct ProcessEntry {
     /// Its role.
     pub role: Role,
+    /// Which replica of the role: `a` (the default), or `b` for the controller's or the
+    /// observer's hot standby.
+    #[serde(default, skip_serializing_if = "is_replica_a")]
+    pub replica: Replica,
     /// Its binary, a file name in the binary directory or a path (default: the role's name).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub binary: Option<PathBuf>,
@@ -121,12 +165,17 @@ pub struct ProcessEntry {
     pub restart_delay_s: Option<f64>,
 }
 
+fn is_replica_a(r: &Replica) -> bool {
+    *r == Replica::A
+}
+
 impl ProcessEntry {
     /// The entry of `role` with every default.
     #[must_use]
     pub fn of(role: Role) -> ProcessEntry {
         ProcessEntry {
             role,
+            replica: Replica::A,
             binary: None,
             args: Vec::new(),
             restart: None,
@@ -135,10 +184,10 @@ impl ProcessEntry {
         }
     }
 
-    /// Its name (its role's, while every role runs once).
+    /// Its name: its role's, `-b` added for a standby ([`process_name`]).
     #[must_use]
     pub fn name(&self) -> &'static str {
-        self.role.name()
+        process_name(self.role, self.replica)
     }
 
     /// Its policy: its own fields, the launcher's `defaults` where it has none.
@@ -233,14 +282,37 @@ impl ProcessSet {
         ProcessSet::from_toml(&text, &path.display().to_string())
     }
 
-    /// Every role exactly once, the plant last, restart fields in range. The message names the
-    /// field and the constraint.
+    /// Every role exactly once (and a standby of the controller or the observer at most
+    /// once), the plant last, restart fields in range. The message names the field and the
+    /// constraint.
     pub fn validate(&self) -> Result<(), String> {
         for role in Role::ALL {
-            let n = self.process.iter().filter(|p| p.role == role).count();
+            let n = self
+                .process
+                .iter()
+                .filter(|p| p.role == role && p.replica == Replica::A)
+                .count();
             if n != 1 {
                 return Err(format!(
                     "process: the role `{}` must appear exactly once (found {n})",
+                    role.name()
+                ));
+            }
+            let standbys = self
+                .process
+                .iter()
+                .filter(|p| p.role == role && p.replica == Replica::B)
+                .count();
+            if standbys > 0 && !role.has_standby() {
+                return Err(format!(
+                    "process: replica = \"b\" is for the controller and the observer only \
+                     (found it for `{}`)",
+                    role.name()
+                ));
+            }
+            if standbys > 1 {
+                return Err(format!(
+                    "process: the standby of `{}` must appear at most once (found {standbys})",
                     role.name()
                 ));
             }
@@ -271,10 +343,54 @@ impl ProcessSet {
         Ok(())
     }
 
-    /// The entry of `role`.
+    /// The entry of `role` (replica A).
     #[must_use]
     pub fn entry(&self, role: Role) -> Option<&ProcessEntry> {
-        self.process.iter().find(|p| p.role == role)
+        self.process
+            .iter()
+            .find(|p| p.role == role && p.replica == Replica::A)
+    }
+
+    /// Adds a hot standby (replica B) of each role in `roles` that has none yet, right after
+    /// its replica A and with A's binary, arguments and policy (`--standby`).
+    ///
+    /// # Errors
+    /// A role that cannot have a standby (the plant, the monitor).
+    pub fn with_standby(mut self, roles: &[Role]) -> Result<ProcessSet, String> {
+        for &role in roles {
+            if !role.has_standby() {
+                return Err(format!(
+                    "--standby: only the controller and the observer have a standby (got `{}`)",
+                    role.name()
+                ));
+            }
+            if self
+                .process
+                .iter()
+                .any(|p| p.role == role && p.replica == Replica::B)
+            {
+                continue;
+            }
+            let Some(i) = self
+                .process
+                .iter()
+                .position(|p| p.role == role && p.replica == Replica::A)
+            else {
+                continue;
+            };
+            let b = ProcessEntry {
+                replica: Replica::B,
+                ..self.process[i].clone()
+            };
+            self.process.insert(i + 1, b);
+        }
+        Ok(self)
+    }
+
+    /// Whether any process is a standby.
+    #[must_use]
+    pub fn has_standby(&self) -> bool {
+        self.process.iter().any(|p| p.replica == Replica::B)
     }
 
     /// The set as TOML (what [`ProcessSet::from_toml`] reads back).
@@ -346,6 +462,9 @@ impl RunArgs {
             }
             Role::Plant | Role::Observer => {}
         }
+        if entry.replica != Replica::A {
+            a.extend(["--replica".to_string(), entry.replica.letter().to_string()]);
+        }
         a.extend(entry.args.iter().cloned());
         a
     }
@@ -366,6 +485,7 @@ impl ProcessSet {
             .map(|e| crate::supervisor::Spec {
                 name: e.name().to_string(),
                 role: Some(e.role),
+                replica: e.replica,
                 program: e.program(bin_dir),
                 args: run.args_of(e),
                 policy: e.policy(defaults),

@@ -29,6 +29,8 @@ pub struct Spec {
     pub name: String,
     /// The iceoryx2 node it brings up, if any (what [`Supervisor::wait_ready`] waits for).
     pub role: Option<Role>,
+    /// Which replica of the role it is (its node is the role's name, `-b` added for B).
+    pub replica: adrc_common::replica::Replica,
     /// The program.
     pub program: PathBuf,
     /// Its arguments.
@@ -194,12 +196,7 @@ impl Supervisor {
         let mut events = Vec::new();
         loop {
             let l = liveness(&self.prefix)?;
-            let up = match role {
-                Role::Plant => l.plant,
-                Role::Controller => l.controller,
-                Role::Observer => l.observer,
-                Role::Monitor => l.monitor,
-            };
+            let up = l.is_alive(role.ipc(), self.procs[i].spec.replica);
             if up {
                 return Ok((Ready::Up, events));
             }
@@ -530,6 +527,7 @@ mod tests {
         Spec {
             name: name.to_string(),
             role: None,
+            replica: adrc_common::replica::Replica::A,
             program: "/bin/sh".into(),
             args: vec!["-c".into(), script.into()],
             policy,

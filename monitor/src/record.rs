@@ -71,7 +71,8 @@ impl TickRecord {
             torque_nm: torque.torque_nm,
             zeta_hat_nm: torque.zeta_hat_nm,
             disturbance_nm: state.disturbance_nm,
-            flags: state.header.flags | torque.header.flags,
+            // Who published or served is not what was computed: a failover changes nothing here.
+            flags: (state.header.flags | torque.header.flags) & !flags::REPLICA_BITS,
             zeta_nm: zeta.into(),
         }
     }
@@ -183,7 +184,7 @@ pub fn record_without_torque(config: &Config, state: &State) -> TickRecord {
         torque_nm: nan3,
         zeta_hat_nm: nan3,
         disturbance_nm: state.disturbance_nm,
-        flags: state.header.flags & !flags::END_OF_RUN,
+        flags: state.header.flags & !(flags::END_OF_RUN | flags::REPLICA_BITS),
         zeta_nm: nan3,
     }
 }

@@ -2,6 +2,7 @@
 
 use std::process::ExitCode;
 
+use adrc_common::replica::Replica;
 use adrc_ipc::shell::{exit_code, CommonArgs};
 use adrc_observer::{process, Observer};
 use anyhow::Result;
@@ -16,7 +17,7 @@ fn run(args: &Args) -> Result<()> {
         return Ok(());
     };
     let mut observer = Observer::new(&config)?;
-    process::run(&args.common.prefix, &config, |torque| {
+    process::run(&args.common.prefix, &config, args.replica, |torque| {
         observer.on_torque(torque)
     })
 }
@@ -31,4 +32,8 @@ fn run(args: &Args) -> Result<()> {
 struct Args {
     #[command(flatten)]
     common: CommonArgs,
+    /// Which replica this is: `a`, or `b` for the hot standby (its node is `observer-b`, its
+    /// Estimate samples say so; docs/design.md, Hot standby).
+    #[arg(long, default_value = "a")]
+    replica: Replica,
 }

@@ -7,6 +7,7 @@
 
 use adrc_common::config::Config;
 use adrc_common::gate::{TickGate, Verdict};
+use adrc_common::replica::{FirstCopy, Replica};
 use adrc_common::sample::{Estimate, Torque};
 use adrc_ipc::clock::monotonic_ns;
 use adrc_ipc::pace::{prepare_wait, Pacer};
@@ -20,16 +21,17 @@ const SLICE_NS: u64 = 50_000_000;
 /// Torques queued at least: the ESO integrates every tick, so it reads them all, in order.
 const MIN_TORQUE_QUEUE: usize = 64;
 
-/// Runs the observer's loop on `prefix` with `config` until a termination request, turning
-/// each admitted Torque into the Estimate `estimate` makes of it.
+/// Runs replica `replica` of the observer's loop on `prefix` with `config` until a
+/// termination request, turning each admitted Torque into the Estimate `estimate` makes of it.
 pub fn run(
     prefix: &str,
     config: &Config,
+    replica: Replica,
     mut estimate: impl FnMut(&Torque) -> Estimate,
 ) -> Result<()> {
     let rt = &config.runtime;
     warn_all("observer", &sched::apply(&rt.observer));
-    let node = LoopNode::new(prefix, Role::Observer, config)?;
+    let node = LoopNode::replica(prefix, Role::Observer, replica, config)?;
     // Deeper than a hold and than the plant's catch-up (up to `catch_up_ticks` ticks back to
     // back after a short stall): an overflow here would throw the ESO's estimate away (it
     // re-initialises on a gap).
@@ -45,6 +47,7 @@ pub fn run(
         node.outbox::<Estimate>(Stream::Estimate, rt.controller.wait.needs_notification())?;
     let (wait, budget_ns) = (rt.observer.wait, rt.observer.spin_budget_us * 1000);
     let mut gate = TickGate::new();
+    let mut copies = FirstCopy::default();
     let mut pacer = Pacer::for_process(config, &rt.observer);
 
     let mut last_input_ns = monotonic_ns();
@@ -57,6 +60,11 @@ pub fn run(
         };
         let received_ns = monotonic_ns();
         last_input_ns = received_ns;
+        // With a standby controller every Torque(k) comes twice: the ESO integrates the
+        // first copy (in sync, both carry the same bits).
+        if copies.is_other_copy(&torque) {
+            continue;
+        }
         // A new epoch needs nothing special here: the estimator re-initialises on any epoch
         // change or gap.
         if let Verdict::Reject(_) =
@@ -68,7 +76,9 @@ pub fn run(
             let h = &torque.header;
             pacer.arrived(h.epoch, h.tick, h.publish_ns, received_ns);
         }
+        copies.taken(&torque);
         let mut out = estimate(&torque);
+        out.header.flags |= replica.flag();
         out.header.rejected_samples = gate.rejected().total() as u32;
         out.header.publish_ns = monotonic_ns();
         out.compute_ns = out.header.publish_ns - received_ns;

@@ -117,14 +117,29 @@ pub fn run(prefix: &str, config: &Config, mut vehicle: impl Vehicle) -> Result<(
             if let Some(margin) = margin {
                 eprintln!("{name}: {}", margin.report("the tick was due"));
             }
+            let (serving, served) = protocol.serving();
+            if served.ticks[1] > 0 || served.failovers > 0 {
+                eprintln!(
+                    "{name}: torque from controller a for {} ticks, b for {}; {} failover(s), \
+                     controller {} serving at the end",
+                    served.ticks[0],
+                    served.ticks[1],
+                    served.failovers,
+                    serving.letter()
+                );
+            }
             return Ok(());
         }
 
-        // Realtime: one wait until the deadline; lockstep: slices until the torque comes.
+        // Realtime: one wait until the deadline; lockstep: slices until the torque comes (or,
+        // with a standby, until the failover is due).
         let fresh = loop {
             let until_ns =
                 protocol.torque_deadline_ns(state.header.publish_ns, || monotonic_ns() + SLICE_NS);
-            match torques.recv_until(wait, budget_ns, until_ns, |t| protocol.admit(t))? {
+            let received = torques.recv_until(wait, budget_ns, until_ns, |t| {
+                protocol.admit(t, monotonic_ns())
+            })?;
+            match received.or_else(|| protocol.give_up(monotonic_ns())) {
                 None if protocol.lockstep() && stop() => return Ok(()),
                 None if protocol.lockstep() => {}
                 fresh => break fresh,

@@ -27,6 +27,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use adrc_common::config::{Config, Mode};
 use adrc_common::flags;
+use adrc_common::replica::{Offered, Replica, Served, Standby};
 use adrc_common::sample::{State, Torque};
 use adrc_ipc::service::{role_names, Progress};
 use adrc_ipc::Role;
@@ -36,6 +37,13 @@ use crate::schedule::Slot;
 
 /// Flow control keeps this many ticks of the monitor's queues in reserve.
 const MONITOR_RESERVE_TICKS: u64 = 64;
+
+/// Lockstep has no deadline: once the standby controller's `Torque(k)` is there, the plant
+/// waits this much longer for the serving one's before it fails over (docs/design.md, Hot
+/// standby). PX4's EKF2 selector calls an instance unhealthy after 20 ms without output;
+/// longer than any descheduling a live controller sees here, so a slow replica is not
+/// mistaken for a dead one.
+pub const LOCKSTEP_FAILOVER_NS: u64 = 20_000_000;
 
 /// How tick k started against the realtime schedule (all zero in lockstep).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -86,6 +94,13 @@ pub struct TickProtocol {
     rejected: u64,
     prev_latency_ns: u64,
     monitor_tick: Option<u64>,
+    /// Which controller replica's `Torque(k)` to apply (one replica alone always serves).
+    standby: Standby<Torque>,
+    /// The replica whose torque is applied over the current interval (none: held or zero).
+    applied_from: Option<Replica>,
+    /// When the standby's `Torque(k)` arrived, while the serving one's had not (lockstep
+    /// failover timer).
+    standby_since_ns: Option<u64>,
 }
 
 impl TickProtocol {
@@ -111,6 +126,13 @@ impl TickProtocol {
             rejected: 0,
             prev_latency_ns: 0,
             monitor_tick: None,
+            standby: {
+                let mut s = Standby::new();
+                s.begin(epoch, 0);
+                s
+            },
+            applied_from: None,
+            standby_since_ns: None,
         }
     }
 
@@ -241,7 +263,16 @@ impl TickProtocol {
         if self.is_last_tick() {
             state.header.flags |= flags::END_OF_RUN;
         }
+        if self.applied_from == Some(Replica::B) {
+            state.header.flags |= flags::SERVED_BY_B;
+        }
         state
+    }
+
+    /// The controller replica that serves now, and the counts of who served.
+    #[must_use]
+    pub fn serving(&self) -> (Replica, Served) {
+        (self.standby.serving(), self.standby.served())
     }
 
     /// Until when to wait for `Torque(k)` after publishing `State(k)` at `published_ns`:
@@ -252,10 +283,17 @@ impl TickProtocol {
     #[must_use]
     pub fn torque_deadline_ns(&self, published_ns: u64, slice_end_ns: impl FnOnce() -> u64) -> u64 {
         if self.lockstep {
-            slice_end_ns()
+            let end = slice_end_ns();
+            self.failover_due_ns().map_or(end, |due| due.min(end))
         } else {
             published_ns + self.deadline_ns
         }
+    }
+
+    /// Lockstep: when the wait for the serving controller ends in a failover, if the standby's
+    /// `Torque(k)` is there ([`LOCKSTEP_FAILOVER_NS`] after it came).
+    fn failover_due_ns(&self) -> Option<u64> {
+        self.standby_since_ns.map(|t| t + LOCKSTEP_FAILOVER_NS)
     }
 
     /// The verdict on `torque` for the current tick, without counting it.
@@ -272,15 +310,46 @@ impl TickProtocol {
         }
     }
 
-    /// The accept filter of the torque wait: `Torque(k)` of this epoch if finite; anything
-    /// else is rejected, counted, and reported in the next State's header.
-    pub fn admit(&mut self, torque: Torque) -> Option<Torque> {
-        if self.verdict(&torque) == Admission::Accept {
-            Some(torque)
-        } else {
-            self.rejected += 1;
-            None
+    /// The accept filter of the torque wait, given the time `now_ns`: `Torque(k)` of this
+    /// epoch, finite, from the serving controller replica (with a standby, the other's is kept
+    /// in case the serving one fails; its late copy of the last tick is compared with what
+    /// was applied). Anything else is rejected, counted, and reported in the next State's
+    /// header.
+    pub fn admit(&mut self, torque: Torque, now_ns: u64) -> Option<Torque> {
+        let offered = match self.verdict(&torque) {
+            Admission::Accept | Admission::WrongTick => self.standby.offer(torque),
+            Admission::NonFinite | Admission::WrongEpoch => Offered::Stale,
+        };
+        match offered {
+            Offered::Candidate => {
+                if let Some(r) = self.standby.choice(false) {
+                    return Some(self.take(r));
+                }
+                if self.standby.standby_ready() && self.standby_since_ns.is_none() {
+                    self.standby_since_ns = Some(now_ns);
+                }
+            }
+            Offered::LateCopy { .. } => {}
+            Offered::Duplicate | Offered::Stale => self.rejected += 1,
         }
+        None
+    }
+
+    /// The wait for the serving replica's `Torque(k)` is over (realtime: its deadline passed;
+    /// lockstep: [`LOCKSTEP_FAILOVER_NS`] after the standby's came, `now_ns` ≥ that): the
+    /// standby's, if it is there and in sync (a failover); else none, and the plant holds.
+    pub fn give_up(&mut self, now_ns: u64) -> Option<Torque> {
+        if self.lockstep && self.failover_due_ns().is_none_or(|due| now_ns < due) {
+            return None;
+        }
+        let r = self.standby.choice(true)?;
+        Some(self.take(r))
+    }
+
+    fn take(&mut self, r: Replica) -> Torque {
+        self.applied_from = Some(r);
+        self.standby_since_ns = None;
+        self.standby.take(r)
     }
 
     /// Ends the current tick after the wait: the actuation to integrate with (the fresh
@@ -293,7 +362,12 @@ impl TickProtocol {
         received_ns: u64,
     ) -> Actuation {
         self.prev_latency_ns = fresh.map_or(0, |_| received_ns.saturating_sub(published_ns));
+        if fresh.is_none() {
+            self.applied_from = None;
+        }
+        self.standby_since_ns = None;
         self.tick += 1;
+        self.standby.begin(self.epoch, self.tick);
         self.hold.next(fresh.map(|t| t.torque()))
     }
 }
@@ -390,7 +464,7 @@ mod tests {
     fn rejects_and_counts_other_epochs_earlier_ticks_and_nan() {
         let mut p = protocol();
         // Tick 0 answered, tick 1 waiting.
-        assert!(p.admit(torque(EPOCH, 0, 1e-3)).is_some());
+        assert!(p.admit(torque(EPOCH, 0, 1e-3), 0).is_some());
         p.after_wait(Some(torque(EPOCH, 0, 1e-3)), 0, 10);
         assert_eq!(state(&p).header.rejected_samples, 0);
 
@@ -408,17 +482,17 @@ mod tests {
         // A NaN of another epoch is still one rejection.
         let nan_other = torque(EPOCH + 1, 0, f64::NAN);
         for t in [other_epoch, earlier_tick, later_tick, nan, inf, nan_other] {
-            assert_eq!(p.admit(t), None);
+            assert_eq!(p.admit(t, 0), None);
         }
         assert_eq!(p.rejected(), 6);
         let good = torque(EPOCH, 1, 2e-3);
-        assert_eq!(p.admit(good), Some(good));
+        assert_eq!(p.admit(good, 0), Some(good));
         assert_eq!(p.rejected(), 6);
         // The count is reported in the next State and keeps accumulating.
         let act = p.after_wait(Some(good), 0, 10);
         assert_eq!(act.torque_nm, Vector3::new(2e-3, 0.0, 0.0));
         assert_eq!(state(&p).header.rejected_samples, 6);
-        assert_eq!(p.admit(torque(EPOCH, 1, 2e-3)), None);
+        assert_eq!(p.admit(torque(EPOCH, 1, 2e-3), 0), None);
         p.after_wait(None, 0, 10);
         assert_eq!(state(&p).header.rejected_samples, 7);
     }

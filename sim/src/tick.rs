@@ -274,7 +274,7 @@ mod tests {
                 if !last {
                     estimate = Some(observer.on_torque(&torque));
                 }
-                let fresh = protocol.admit(torque);
+                let fresh = protocol.admit(torque, 0);
                 assert!(fresh.is_some());
                 let act = protocol.after_wait(fresh, 0, 1);
                 assert_eq!(act.flags, 0);

@@ -53,6 +53,7 @@ fn all_alive() -> Liveness {
         observer: true,
         monitor: true,
         node_ids: [Some(1), Some(2), Some(3), Some(4)],
+        ..Liveness::default()
     }
 }
 

@@ -23,6 +23,7 @@ use std::collections::{BTreeMap, VecDeque};
 use adrc_common::config::{Config, Law, Mode};
 use adrc_common::flags;
 use adrc_common::gate::{Rejection, TickGate, Verdict};
+use adrc_common::replica::{FirstCopy, Replicated};
 use adrc_common::sample::{Estimate, State, Torque};
 
 use crate::end_to_end::Arrival;
@@ -104,12 +105,17 @@ pub struct Recorder {
     state_gate: TickGate,
     torque_gate: TickGate,
     estimate_gate: TickGate,
+    /// The standby's copies of what was recorded, dropped uncounted.
+    torque_copies: FirstCopy,
+    estimate_copies: FirstCopy,
     /// Rejections decided here rather than by a gate (samples of an epoch already finished),
     /// and those of the monitors before this one ([`Recorder::take_over`]).
     extra_rejected: u64,
     plant_rejected: Cumulative,
-    controller_rejected: Cumulative,
-    observer_rejected: Cumulative,
+    /// Each replica's rejection counts (a standby counts its own: one sum would read the two
+    /// replicas' counters alternately as restarts).
+    controller_rejected: [Cumulative; 2],
+    observer_rejected: [Cumulative; 2],
 
     /// The plant epoch being recorded.
     epoch: Option<u64>,
@@ -153,10 +159,12 @@ impl Recorder {
             state_gate: TickGate::new(),
             torque_gate: TickGate::new(),
             estimate_gate: TickGate::new(),
+            torque_copies: FirstCopy::default(),
+            estimate_copies: FirstCopy::default(),
             extra_rejected: 0,
             plant_rejected: Cumulative::default(),
-            controller_rejected: Cumulative::default(),
-            observer_rejected: Cumulative::default(),
+            controller_rejected: Default::default(),
+            observer_rejected: Default::default(),
             epoch: None,
             pending: VecDeque::new(),
             newest_tick: None,
@@ -237,11 +245,20 @@ impl Recorder {
     /// Takes one `Torque`.
     pub fn on_torque(&mut self, t: Torque) -> Verdict {
         let h = t.header;
+        // A standby controller's copy of a tick already recorded: the same bits when the two
+        // are in sync, and the plant says which one it applied (docs/design.md, Hot standby).
+        let rejected = &mut self.controller_rejected[t.replica().index()];
+        if self.torque_copies.is_other_copy(&t) {
+            rejected.update(h.rejected_samples);
+            return Verdict::Accept;
+        }
         let verdict = self.torque_gate.admit(h.epoch, h.tick, t.is_finite());
         if let Verdict::Reject(_) = verdict {
             return verdict;
         }
-        self.controller_rejected.update(h.rejected_samples);
+        self.torque_copies.taken(&t);
+        self.controller_rejected[t.replica().index()].update(h.rejected_samples);
+
         if !self.law_known {
             self.law_known = true;
             if let Some(law) = Law::from_id(t.law) {
@@ -279,11 +296,17 @@ impl Recorder {
     /// Takes one `Estimate`.
     pub fn on_estimate(&mut self, e: Estimate) -> Verdict {
         let h = e.header;
+        if self.estimate_copies.is_other_copy(&e) {
+            self.observer_rejected[e.replica().index()].update(h.rejected_samples);
+            return Verdict::Accept;
+        }
         let verdict = self.estimate_gate.admit(h.epoch, h.tick, e.is_finite());
         if let Verdict::Reject(_) = verdict {
             return verdict;
         }
-        self.observer_rejected.update(h.rejected_samples);
+        self.estimate_copies.taken(&e);
+        self.observer_rejected[e.replica().index()].update(h.rejected_samples);
+
         if self.epoch.is_some_and(|ep| h.epoch < ep) {
             self.extra_rejected += 1;
             return Verdict::Reject(Rejection::StaleEpoch);
@@ -428,8 +451,8 @@ impl Recorder {
     pub fn rejected(&self) -> RejectedBy {
         RejectedBy {
             plant: self.plant_rejected.total(),
-            controller: self.controller_rejected.total(),
-            observer: self.observer_rejected.total(),
+            controller: self.controller_rejected.iter().map(|c| c.total()).sum(),
+            observer: self.observer_rejected.iter().map(|c| c.total()).sum(),
             monitor: self.state_gate.rejected().total()
                 + self.torque_gate.rejected().total()
                 + self.estimate_gate.rejected().total()
