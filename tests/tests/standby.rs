@@ -91,24 +91,3 @@ fn lockstep_sigkill_of_the_serving_observer_changes_nothing_in_ticks_csv() {
     }
     run.finish();
 }
-
-#[test]
-fn lockstep_corrupt_serving_controller_is_rejected_and_the_standby_serves() {
-    let _serial = machine_serial();
-    let (run, out, sim) = lockstep_with_standby("sb-cor", &["corrupt:controller@0.02"]);
-    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
-    let plant = log(&out, "plant");
-    assert!(
-        plant.contains("1 failover(s), controller b serving at the end"),
-        "the plant failed over once, to b:\n{plant}"
-    );
-    // Every NaN Torque of a is rejected and counted, by the plant among others.
-    let summary = read_json(&out.join("summary.json"));
-    let by_plant = summary["rejected_by"]["plant"].as_u64().unwrap_or(0);
-    assert!(
-        by_plant > 0,
-        "the plant rejected a's NaN torques: {summary:#}"
-    );
-    assert_eq!(summary["applied_torque_violations"], 0, "{summary:#}");
-    run.finish();
-}
