@@ -27,7 +27,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use adrc_common::config::{Config, Mode};
 use adrc_common::flags;
-use adrc_common::replica::{Offered, Replica, Served, Standby};
+use adrc_common::replica::{Offered, Replica, Replicated, Served, Standby};
 use adrc_common::sample::{State, Torque};
 use adrc_ipc::service::{role_names, Progress};
 use adrc_ipc::Role;
@@ -101,6 +101,8 @@ pub struct TickProtocol {
     /// When the standby's `Torque(k)` arrived, while the serving one's had not (lockstep
     /// failover timer).
     standby_since_ns: Option<u64>,
+    /// A Torque of replica B was seen: the run has a standby controller.
+    standby_seen: bool,
 }
 
 impl TickProtocol {
@@ -133,6 +135,7 @@ impl TickProtocol {
             },
             applied_from: None,
             standby_since_ns: None,
+            standby_seen: false,
         }
     }
 
@@ -246,7 +249,14 @@ impl TickProtocol {
     #[must_use]
     pub fn must_wait_for_monitor(&self) -> bool {
         let k = self.tick;
-        k > self.window && self.monitor_tick.is_none_or(|m| k - m > self.window)
+        // With a standby every tick puts two Torques (and two Estimates) in the monitor's
+        // queues, which so hold half as many ticks.
+        let window = if self.standby_seen {
+            (self.window / 2).max(1)
+        } else {
+            self.window
+        };
+        k > window && self.monitor_tick.is_none_or(|m| k - m > window)
     }
 
     /// `State(k)` as published: the plant's state with this epoch, the rejected count, the
@@ -316,6 +326,7 @@ impl TickProtocol {
     /// was applied). Anything else is rejected, counted, and reported in the next State's
     /// header.
     pub fn admit(&mut self, torque: Torque, now_ns: u64) -> Option<Torque> {
+        self.standby_seen |= torque.replica() == Replica::B;
         let offered = match self.verdict(&torque) {
             Admission::Accept | Admission::WrongTick => self.standby.offer(torque),
             Admission::NonFinite | Admission::WrongEpoch => Offered::Stale,
@@ -554,6 +565,28 @@ mod tests {
             let t = p.tick();
             p.after_wait(Some(torque(EPOCH, t, 0.0)), 0, 1);
         }
+    }
+
+    #[test]
+    fn with_a_standby_flow_control_keeps_the_monitor_within_half_a_window() {
+        // Two Torques per tick fill the monitor's queues twice as fast.
+        let mut p = TickProtocol::new(EPOCH, &config(true, 100_000, 4096 + 64));
+        let mut b = torque(EPOCH, 0, 0.0);
+        b.header.flags |= Replica::B.flag();
+        p.admit(b, 0);
+        advance_to(&mut p, 2049);
+        assert!(
+            p.must_wait_for_monitor(),
+            "no progress and past half the window"
+        );
+        p.on_progress(Progress {
+            epoch: EPOCH,
+            tick: 1,
+        });
+        assert!(
+            !p.must_wait_for_monitor(),
+            "2048 ticks behind: within half the window"
+        );
     }
 
     #[test]
