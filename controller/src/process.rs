@@ -11,7 +11,7 @@ use adrc_common::sample::{Estimate, State, Torque};
 use adrc_ipc::clock::monotonic_ns;
 use adrc_ipc::pace::{prepare_wait, Pacer};
 use adrc_ipc::service::Stream;
-use adrc_ipc::shell::warn_all;
+use adrc_ipc::shell::{warn_all, Corruption};
 use adrc_ipc::{sched, LoopNode, Role};
 use anyhow::Result;
 
@@ -44,6 +44,7 @@ pub fn run(
     let stop = || node.termination_requested();
     let mut pacer = Pacer::for_process(config, &rt.controller);
 
+    let corruption = Corruption::on_sigusr1()?;
     let mut last_input_ns = monotonic_ns();
     while !stop() {
         // Spinning while the plant is gone would burn a core for nothing: back off when idle.
@@ -87,7 +88,10 @@ pub fn run(
         let Some((state, estimate)) = protocol.inputs() else {
             continue;
         };
-        let torque = answer(state, estimate);
+        let mut torque = answer(state, estimate);
+        if corruption.active() {
+            torque.torque_nm = [f64::NAN; 3];
+        }
         torques.send(&protocol.stamp(torque, compute_start_ns, monotonic_ns()))?;
     }
     if let Some(pacer) = &pacer {

@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 use adrc_common::config::{Config, Mode};
 use clap::ValueEnum;
@@ -86,5 +88,30 @@ pub fn exit_code(role: &str, result: anyhow::Result<()>) -> ExitCode {
 pub fn warn_all(role: &str, warnings: &[String]) {
     for w in warnings {
         eprintln!("{role}: warning: {w}");
+    }
+}
+
+/// The test fault `corrupt` (docs/faults.md): after SIGUSR1 a replica publishes NaN in place
+/// of its output, as a process whose computation went wrong would, so that the tests can show
+/// its consumers reject it and the other replica serve. Nothing else sends SIGUSR1 to the
+/// loop's processes.
+#[derive(Debug, Clone)]
+pub struct Corruption(Arc<AtomicBool>);
+
+impl Corruption {
+    /// Starts listening for SIGUSR1.
+    ///
+    /// # Errors
+    /// When the handler cannot be installed.
+    pub fn on_sigusr1() -> anyhow::Result<Corruption> {
+        let flag = Arc::new(AtomicBool::new(false));
+        signal_hook::flag::register(signal_hook::consts::SIGUSR1, Arc::clone(&flag))?;
+        Ok(Corruption(flag))
+    }
+
+    /// Whether the outputs are to be corrupted from now on.
+    #[must_use]
+    pub fn active(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
     }
 }

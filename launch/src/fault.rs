@@ -25,6 +25,8 @@ pub enum Action {
     },
     /// SIGTERM and an immediate restart, whatever the policy: an operator's restart.
     Restart,
+    /// SIGUSR1: a controller or observer publishes NaN from then on (a test fault).
+    Corrupt,
 }
 
 impl Action {
@@ -35,6 +37,7 @@ impl Action {
             Action::Kill => "kill",
             Action::Freeze { .. } => "freeze",
             Action::Restart => "restart",
+            Action::Corrupt => "corrupt",
         }
     }
 }
@@ -84,7 +87,8 @@ impl Fault {
 /// A `--fault` that does not parse.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error(
-    "bad --fault '{0}': use kill:NAME@WHEN, freeze:NAME@WHEN+D or restart:NAME@WHEN (NAME: \
+    "bad --fault '{0}': use kill:NAME@WHEN, freeze:NAME@WHEN+D, restart:NAME@WHEN or \
+     corrupt:NAME@WHEN (NAME: \
      plant, controller, observer, monitor, controller-b, observer-b; WHEN: T seconds or kN for tick N; D in s)"
 )]
 pub struct FaultParseError(pub String);
@@ -110,6 +114,7 @@ impl FromStr for Fault {
         let (when, action) = match action {
             "kill" => (when, Action::Kill),
             "restart" => (when, Action::Restart),
+            "corrupt" if role.has_standby() => (when, Action::Corrupt),
             "freeze" => {
                 let (when, d) = when.split_once('+').ok_or_else(bad)?;
                 let duration_s = seconds(d).ok_or_else(bad)?;
@@ -169,6 +174,13 @@ mod tests {
         assert!(
             "kill:plant-b@1".parse::<Fault>().is_err(),
             "the plant has no standby"
+        );
+        let f: Fault = "corrupt:controller@k200".parse().unwrap();
+        assert_eq!(f.action, Action::Corrupt);
+        assert_eq!(f.to_string(), "corrupt:controller@k200");
+        assert!(
+            "corrupt:plant@1".parse::<Fault>().is_err(),
+            "only a replicated role can be corrupted"
         );
         let f: Fault = "freeze:observer@k3000+0.3".parse().unwrap();
         assert_eq!(f.action, Action::Freeze { duration_s: 0.3 });

@@ -429,6 +429,7 @@ fn inject(sup: &mut Supervisor, d: Due) -> Result<Option<Due>> {
         Action::Kill => sup.signal(name, libc::SIGKILL),
         Action::Freeze { .. } => sup.signal(name, libc::SIGSTOP),
         Action::Restart => sup.request_restart(name)?,
+        Action::Corrupt => sup.signal(name, libc::SIGUSR1),
     };
     let Some(pid) = pid else {
         eprintln!("launch: fault {} skipped: {name} is not running", d.fault);

@@ -12,7 +12,7 @@ use adrc_common::sample::{Estimate, Torque};
 use adrc_ipc::clock::monotonic_ns;
 use adrc_ipc::pace::{prepare_wait, Pacer};
 use adrc_ipc::service::Stream;
-use adrc_ipc::shell::warn_all;
+use adrc_ipc::shell::{warn_all, Corruption};
 use adrc_ipc::{sched, LoopNode, Role};
 use anyhow::Result;
 
@@ -50,6 +50,7 @@ pub fn run(
     let mut copies = FirstCopy::default();
     let mut pacer = Pacer::for_process(config, &rt.observer);
 
+    let corruption = Corruption::on_sigusr1()?;
     let mut last_input_ns = monotonic_ns();
     while !node.termination_requested() {
         // Spinning while the plant is gone would burn a core for nothing: back off when idle.
@@ -78,6 +79,9 @@ pub fn run(
         }
         copies.taken(&torque);
         let mut out = estimate(&torque);
+        if corruption.active() {
+            out.zeta_hat_nm = [f64::NAN; 3];
+        }
         out.header.flags |= replica.flag();
         out.header.rejected_samples = gate.rejected().total() as u32;
         out.header.publish_ns = monotonic_ns();

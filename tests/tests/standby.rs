@@ -91,3 +91,46 @@ fn lockstep_sigkill_of_the_serving_observer_changes_nothing_in_ticks_csv() {
     }
     run.finish();
 }
+
+#[test]
+fn lockstep_corrupt_serving_controller_is_rejected_and_the_standby_serves() {
+    let _serial = machine_serial();
+    let (run, out, sim) = lockstep_with_standby("sb-cor", &["corrupt:controller@0.02"]);
+    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    let plant = log(&out, "plant");
+    assert!(
+        plant.contains("1 failover(s), controller b serving at the end"),
+        "the plant failed over once, to b:\n{plant}"
+    );
+    // Every NaN Torque of a is rejected and counted, by the plant among others.
+    let summary = read_json(&out.join("summary.json"));
+    let by_plant = summary["rejected_by"]["plant"].as_u64().unwrap_or(0);
+    assert!(
+        by_plant > 0,
+        "the plant rejected a's NaN torques: {summary:#}"
+    );
+    assert_eq!(summary["applied_torque_violations"], 0, "{summary:#}");
+    run.finish();
+}
+
+#[test]
+fn lockstep_corrupt_serving_observer_is_rejected_and_the_standby_serves() {
+    let _serial = machine_serial();
+    let (run, out, sim) = lockstep_with_standby("sb-coro", &["corrupt:observer@0.02"]);
+    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    for controller in ["controller", "controller-b"] {
+        let text = log(&out, controller);
+        assert!(
+            text.contains("1 failover(s), observer b serving at the end"),
+            "{controller} failed over once, to observer b:\n{text}"
+        );
+    }
+    // Both controllers reject each NaN Estimate of a.
+    let summary = read_json(&out.join("summary.json"));
+    let by_controller = summary["rejected_by"]["controller"].as_u64().unwrap_or(0);
+    assert!(
+        by_controller > 0,
+        "the controllers rejected a's NaN estimates: {summary:#}"
+    );
+    run.finish();
+}

@@ -21,9 +21,6 @@ pub const MAX_HANDOVER_INTERVAL_S: f64 = 0.25;
 pub const LOCKSTEP_CHUNK_TICKS: usize = 16;
 /// Lockstep: the pause once the monitor has caught up.
 pub const LOCKSTEP_POLL: Duration = Duration::from_micros(200);
-/// Torques and Estimates a drain may take beyond its States: a Torque is published after its
-/// State, so a chunk of States must not leave behind the Torques it needs.
-pub const CHUNK_SLACK: usize = 8;
 /// How long a continuing monitor waits for the publishers' histories before its first drain.
 pub const HISTORY_WAIT: Duration = Duration::from_millis(250);
 /// How often the nodes' liveness is read (it costs ~0.2 ms).
@@ -37,6 +34,13 @@ pub const LIVENESS_INTERVAL: Duration = Duration::from_millis(100);
 /// [`LOCKSTEP_CHUNK_TICKS`] States at a time and yields between chunks, and polls again soon
 /// ([`LOCKSTEP_POLL`]) when it has caught up; realtime drains everything every
 /// `runtime.monitor_poll_ms`.
+///
+/// Torques and Estimates are not limited: each drain takes all that are queued. A Torque is
+/// published after its State, so the chunk's States need them all; with a standby each tick
+/// brings two copies, one of which may be rejected (NaN), and a drain that took a fixed
+/// number would let the serving replica's copies fall more than the join window behind their
+/// States (their rows would be written without them). What is queued is bounded by the
+/// plant's flow control, so a drain still ends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Cadence {
     /// The pause after a drain that emptied the State queue.
@@ -63,18 +67,11 @@ impl Cadence {
                 poll: LOCKSTEP_POLL,
                 states: LOCKSTEP_CHUNK_TICKS,
             },
-            // No limit, but with room for the slack of the other streams.
             Mode::Realtime => Cadence {
                 poll: Duration::from_millis(rt.monitor_poll_ms),
-                states: usize::MAX - CHUNK_SLACK,
+                states: usize::MAX,
             },
         }
-    }
-
-    /// The most Torques (and Estimates) one drain takes.
-    #[must_use]
-    pub fn others(&self) -> usize {
-        self.states + CHUNK_SLACK
     }
 
     /// Whether a drain that took `states` States stopped at the limit (more may be queued).
@@ -290,7 +287,7 @@ mod tests {
     #[test]
     fn lockstep_drains_in_short_chunks_and_yields_while_behind() {
         let c = Cadence::new(&runtime(Mode::Lockstep));
-        assert_eq!((c.states, c.others()), (16, 24));
+        assert_eq!(c.states, 16);
         assert!(c.full(16) && !c.full(15) && !c.full(0));
         assert_eq!(c.pause(true), Pause::Yield);
         assert_eq!(c.pause(false), Pause::Sleep(LOCKSTEP_POLL));
@@ -301,8 +298,7 @@ mod tests {
         let mut rt = runtime(Mode::Realtime);
         rt.monitor_poll_ms = 7;
         let c = Cadence::new(&rt);
-        // The other streams' limit is the largest usize, never an overflow.
-        assert_eq!(c.others(), usize::MAX);
+        assert_eq!(c.states, usize::MAX);
         // A real drain never reaches the limit: the monitor always sleeps the poll.
         assert!(!c.full(4096));
         assert_eq!(c.pause(c.full(4096)), Pause::Sleep(7 * MS));

@@ -314,7 +314,7 @@ impl<'a> Session<'a> {
                     &mut append_error,
                 );
             })?;
-            torques.drain_up_to(cadence.others(), |t| {
+            torques.drain(|t| {
                 keep(
                     capture.torque(&t, now_ns),
                     t,
@@ -322,7 +322,7 @@ impl<'a> Session<'a> {
                     &mut append_error,
                 );
             })?;
-            estimates.drain_up_to(cadence.others(), |e| {
+            estimates.drain(|e| {
                 keep(
                     capture.estimate(&e, now_ns),
                     e,
