@@ -345,6 +345,10 @@ pub struct ProcessConfig {
     pub spin_budget_us: u64,
     /// CPU to pin the process to (`core_affinity` index); none when absent.
     pub core: Option<usize>,
+    /// CPU of the role's hot standby (replica b: controller and observer only), so that the two
+    /// replicas need not share a CPU; `core` when absent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub standby_core: Option<usize>,
     /// SCHED_FIFO priority 1–99; none when absent (needs CAP_SYS_NICE, warns if refused).
     pub fifo_priority: Option<i32>,
     /// `mlockall(MCL_CURRENT | MCL_FUTURE)` the process before it creates its ports, so that
@@ -359,6 +363,7 @@ impl ProcessConfig {
             wait,
             spin_budget_us: 20,
             core,
+            standby_core: None,
             fifo_priority: None,
             lock_memory: false,
         }
@@ -372,6 +377,21 @@ impl ProcessConfig {
         ProcessConfig {
             lock_memory: true,
             ..self
+        }
+    }
+}
+
+impl ProcessConfig {
+    /// The scheduling of replica `replica` of the process: replica b runs on `standby_core`
+    /// when one is set.
+    #[must_use]
+    pub fn for_replica(&self, replica: crate::replica::Replica) -> ProcessConfig {
+        match (replica, self.standby_core) {
+            (crate::replica::Replica::B, Some(core)) => ProcessConfig {
+                core: Some(core),
+                ..self.clone()
+            },
+            _ => self.clone(),
         }
     }
 }
@@ -681,6 +701,12 @@ impl Config {
             ("observer", &rt.observer),
             ("monitor", &rt.monitor),
         ] {
+            if p.standby_core.is_some() && matches!(name, "plant" | "monitor") {
+                return Err(invalid(
+                    format!("runtime.{name}.standby_core"),
+                    "only the controller and the observer have a standby",
+                ));
+            }
             if let Some(prio) = p.fifo_priority {
                 if !(1..=99).contains(&prio) {
                     return Err(invalid(
@@ -1168,6 +1194,16 @@ mod tests {
             "[runtime]\nmonitor_buffer_ticks = 0",
             "runtime.monitor_buffer_ticks",
             "must be at least 16 (got 0)",
+        ),
+        (
+            "[runtime.plant]\nstandby_core = 1",
+            "runtime.plant.standby_core",
+            "only the controller and the observer have a standby",
+        ),
+        (
+            "[runtime.monitor]\nstandby_core = 0",
+            "runtime.monitor.standby_core",
+            "only the controller and the observer have a standby",
         ),
         (
             "[runtime]\ncatch_up_ticks = 0",

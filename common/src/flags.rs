@@ -37,9 +37,13 @@ pub const REPLICA_B: u32 = 1 << 12;
 pub const SERVED_BY_B: u32 = 1 << 13;
 /// Torque: the estimate fed forward came from observer replica B.
 pub const ESTIMATE_FROM_B: u32 = 1 << 14;
-/// The bits that say which replica published or served, not what was computed: `ticks.csv`
-/// shows them in its `serving` column, not in `flags`, so that a failover changes nothing else.
-pub const REPLICA_BITS: u32 = REPLICA_B | SERVED_BY_B | ESTIMATE_FROM_B;
+/// Torque: its controller replica is the one whose torque the plant applied over the previous
+/// tick (State(k)'s [`SERVED_BY_B`]): the copy the observers integrate. Set by replica A in
+/// runs without a standby too.
+pub const FROM_SERVING: u32 = 1 << 15;
+/// The bits that say which replica published or served, not what was computed: they are left
+/// out of `ticks.csv`'s `flags`, so that a failover changes nothing else.
+pub const REPLICA_BITS: u32 = REPLICA_B | SERVED_BY_B | ESTIMATE_FROM_B | FROM_SERVING;
 
 /// The saturation bit of axis `i` (0-based).
 #[must_use]

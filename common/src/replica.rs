@@ -430,6 +430,95 @@ impl FirstCopy {
     }
 }
 
+/// The observer's choice of the `Torque(k)` copy to integrate when two controllers answer.
+///
+/// The ESO must integrate the torque the plant applies, or its estimate leaves the plant's:
+/// a standby that answered with an older estimate (its observer froze) computes other bits,
+/// and taking the first copy to arrive put them into the serving observer's ESO (measured in
+/// realtime: |q̃_v| 1.6e-3 off `sim`'s after a 300 ms observer freeze). The plant applies the
+/// copy of the replica it applied last unless it fails over, and the controllers mark that
+/// copy ([`flags::FROM_SERVING`], from State(k)). So a marked copy is integrated at once; an
+/// unmarked one is held until the plant's own failover would take it (`due_ns`: realtime the
+/// torque deadline, lockstep [`LOCKSTEP_FAILOVER_NS`] after it came), and dropped if the
+/// marked one comes first. Without a standby every copy is marked: nothing waits.
+#[derive(Debug, Clone, Default)]
+pub struct ServedCopy {
+    held: Option<(Torque, u64)>,
+    /// (epoch, tick) of the last copy integrated.
+    last: Option<(u64, u64)>,
+    /// (epoch, tick) of each replica's newest copy.
+    newest: [Option<(u64, u64)>; 2],
+}
+
+impl ServedCopy {
+    /// Takes a valid (finite) copy; passes to `integrate`, in tick order, the copies to
+    /// integrate now: a held older one first, if any, then this one if it is marked. Returns
+    /// false for a copy that is not newer than its replica's last of the epoch (a duplicate,
+    /// or out of order: the caller counts it as rejected); the other replica's copy of a
+    /// tick already integrated is dropped, uncounted.
+    pub fn offer(
+        &mut self,
+        torque: Torque,
+        due_ns: u64,
+        mut integrate: impl FnMut(Torque),
+    ) -> bool {
+        let key = (torque.epoch(), torque.tick());
+        let newest = &mut self.newest[torque.replica().index()];
+        if newest.is_some_and(|(e, k)| e == key.0 && k >= key.1) {
+            return false;
+        }
+        *newest = Some(key);
+        if self.last.is_some_and(|(e, k)| e == key.0 && k >= key.1) {
+            return true;
+        }
+        if let Some((held, _)) = self.held {
+            let held_key = (held.epoch(), held.tick());
+            if held_key == key && torque.header.flags & flags::FROM_SERVING == 0 {
+                return true;
+            }
+            if held_key != key {
+                // The next tick's copy came: the held one's tick is over, and no marked copy
+                // of it came (this is what the plant applied after its failover).
+                self.held = None;
+                self.last = Some(held_key);
+                integrate(held);
+            } else {
+                self.held = None;
+            }
+        }
+        if torque.header.flags & flags::FROM_SERVING != 0 {
+            self.last = Some(key);
+            integrate(torque);
+        } else {
+            self.held = Some((torque, due_ns));
+        }
+        true
+    }
+
+    /// When the held copy is due, if one is held.
+    #[must_use]
+    pub fn due_ns(&self) -> Option<u64> {
+        self.held.map(|(_, due)| due)
+    }
+
+    /// The held copy, once `now_ns` has reached its due time: the serving replica's copy did
+    /// not come in time, so the plant took this one.
+    pub fn take_due(&mut self, now_ns: u64) -> Option<Torque> {
+        let (torque, due) = self.held?;
+        if now_ns < due {
+            return None;
+        }
+        self.held = None;
+        self.last = Some((torque.epoch(), torque.tick()));
+        Some(torque)
+    }
+}
+
+/// Lockstep: how long the plant, and so the observer, waits for the serving controller's
+/// `Torque(k)` once the standby's has come before taking the standby's (PX4 EKF2 calls an
+/// instance unhealthy after 20 ms without output).
+pub const LOCKSTEP_FAILOVER_NS: u64 = 20_000_000;
+
 /// A sample whose floats can be checked (NaN/Inf).
 pub trait Finite {
     /// True when every float is finite.
@@ -701,5 +790,61 @@ mod tests {
         }
         assert_eq!(s.served().failovers, 0);
         assert_eq!(s.serving(), Replica::A);
+    }
+
+    fn copy(replica: Replica, tick: u64, nm: f64, serving: bool) -> Torque {
+        let mut t = torque(replica, tick, nm);
+        if serving {
+            t.header.flags |= flags::FROM_SERVING;
+        }
+        t
+    }
+
+    fn offered(s: &mut ServedCopy, t: Torque, due_ns: u64) -> Vec<(u64, f64)> {
+        let mut out = Vec::new();
+        assert!(s.offer(t, due_ns, |t| out.push((t.header.tick, t.torque_nm[0]))));
+        out
+    }
+
+    #[test]
+    fn the_observer_integrates_the_copy_the_plant_applies() {
+        let mut s = ServedCopy::default();
+        // The serving replica's copy is integrated at once, the other's dropped.
+        assert_eq!(
+            offered(&mut s, copy(Replica::A, 1, 1.0, true), 10),
+            [(1, 1.0)]
+        );
+        assert!(offered(&mut s, copy(Replica::B, 1, 9.0, false), 10).is_empty());
+        // The standby's copy first (other bits: it used an older estimate): held, and
+        // dropped once the serving copy comes.
+        assert!(offered(&mut s, copy(Replica::B, 2, 9.0, false), 20).is_empty());
+        assert_eq!(s.due_ns(), Some(20));
+        assert_eq!(
+            offered(&mut s, copy(Replica::A, 2, 2.0, true), 20),
+            [(2, 2.0)]
+        );
+        assert_eq!(s.due_ns(), None);
+        assert_eq!(s.take_due(100), None);
+        // A replica's own tick again (an injected duplicate) is refused, for the count.
+        assert!(!s.offer(copy(Replica::A, 2, 2.0, true), 30, |_| panic!("integrated")));
+        assert!(!s.offer(copy(Replica::B, 1, 9.0, false), 30, |_| panic!(
+            "integrated"
+        )));
+    }
+
+    #[test]
+    fn without_the_serving_copy_the_standbys_is_integrated_when_the_plant_takes_it() {
+        let mut s = ServedCopy::default();
+        assert!(offered(&mut s, copy(Replica::B, 5, 5.0, false), 30).is_empty());
+        assert_eq!(s.take_due(29), None, "not before the plant's failover");
+        assert_eq!(s.take_due(30).map(|t| t.header.tick), Some(5));
+        // A late serving copy of that tick changes nothing.
+        assert!(offered(&mut s, copy(Replica::A, 5, 7.0, true), 40).is_empty());
+        // Held, then the next tick's copy comes first: the held one is integrated first.
+        assert!(offered(&mut s, copy(Replica::B, 6, 6.0, false), 50).is_empty());
+        assert_eq!(
+            offered(&mut s, copy(Replica::B, 7, 7.0, true), 60),
+            [(6, 6.0), (7, 7.0)]
+        );
     }
 }

@@ -31,7 +31,9 @@ pub fn run(
     mut answer: impl FnMut(&State, Option<&Estimate>) -> Torque,
 ) -> Result<()> {
     let rt = &config.runtime;
-    warn_all("controller", &sched::apply(&rt.controller));
+    // Replica b may have a CPU of its own (`standby_core`).
+    let scheduling = rt.controller.for_replica(replica);
+    warn_all("controller", &sched::apply(&scheduling));
     let node = LoopNode::replica(prefix, Role::Controller, replica, config)?;
     let listen = rt.controller.wait.needs_notification();
     // Newest state only: a controller that fell behind answers the current tick, not old ones.
@@ -44,6 +46,7 @@ pub fn run(
     let stop = || node.termination_requested();
     let mut pacer = Pacer::for_process(config, &rt.controller);
 
+    warn_all("controller", &sched::enter_loop(&scheduling));
     let corruption = Corruption::on_sigusr1()?;
     let mut last_input_ns = monotonic_ns();
     while !stop() {
@@ -93,6 +96,10 @@ pub fn run(
             torque.torque_nm = [f64::NAN; 3];
         }
         torques.send(&protocol.stamp(torque, compute_start_ns, monotonic_ns()))?;
+        // Between ticks: a restarted peer's ports are connected now, not in the next tick.
+        torques.update_connections()?;
+        states.update_connections()?;
+        estimates.update_connections()?;
     }
     if let Some(pacer) = &pacer {
         eprintln!("controller: {}", pacer.report());

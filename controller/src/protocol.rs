@@ -57,7 +57,7 @@ pub const ESTIMATES_KEPT: usize = 8;
 /// Lockstep with a standby observer: once its `Estimate(k)` is there, how much longer the
 /// controller waits for the serving observer's before it fails over (as the plant does for
 /// Torque, and for the same reason: docs/design.md, Hot standby).
-pub const LOCKSTEP_FAILOVER_NS: u64 = 20_000_000;
+pub use adrc_common::replica::LOCKSTEP_FAILOVER_NS;
 
 /// What the shell does next with the State it is answering.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -329,6 +329,16 @@ impl TickProtocol {
         if let Some(p) = self.pending.take() {
             torque.state_publish_ns = p.state.header.publish_ns;
             torque.state_receive_ns = p.received_ns;
+            // State(k) says whose torque the plant applied last: that replica's Torque(k) is
+            // the one the observers integrate (the plant takes it unless it fails over).
+            let served_by = if p.state.header.flags & flags::SERVED_BY_B != 0 {
+                Replica::B
+            } else {
+                Replica::A
+            };
+            if served_by == self.replica {
+                torque.header.flags |= flags::FROM_SERVING;
+            }
         }
         torque.header.rejected_samples = self.rejected() as u32;
         torque.header.publish_ns = publish_ns;

@@ -85,6 +85,21 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Outbox<T> {
         Ok(n)
     }
 
+    /// Connects the subscribers that came since the last send (a restarted peer) now, rather
+    /// than inside the next [`Outbox::send`]. The loop calls it after its tick's work: a
+    /// connection maps the peer's segment, ~0.1–1 ms here, which inside the send delayed that
+    /// tick's State (a deadline miss at every restart of a controller). Costs a counter
+    /// compare when nothing changed.
+    ///
+    /// # Errors
+    /// When a new connection cannot be made.
+    pub fn update_connections(&self) -> Result<(), IpcError> {
+        use iceoryx2::port::update_connections::UpdateConnections as _;
+        self.publisher
+            .update_connections()
+            .map_err(|e| iox("connecting new subscribers", e))
+    }
+
     /// Subscribers currently connected to the stream.
     #[must_use]
     pub fn subscribers(&self) -> usize {
@@ -144,6 +159,18 @@ pub struct Inbox<T: Debug + Copy + ZeroCopySend + 'static> {
 }
 
 impl<T: Debug + Copy + ZeroCopySend + 'static> Inbox<T> {
+    /// Connects the publishers that came since the last receive (a restarted peer) now, as
+    /// [`Outbox::update_connections`] does for subscribers.
+    ///
+    /// # Errors
+    /// When a new connection cannot be made.
+    pub fn update_connections(&self) -> Result<(), IpcError> {
+        use iceoryx2::port::update_connections::UpdateConnections as _;
+        self.subscriber
+            .update_connections()
+            .map_err(|e| iox("connecting new publishers", e))
+    }
+
     pub(crate) fn new(
         subscriber: Subscriber<ipc::Service, T, ()>,
         listener: Option<Listener<ipc::Service>>,

@@ -8,7 +8,8 @@ use adrc_common::config::{ProcessConfig, WaitStrategy};
 /// would have to cover that on every tick.
 const SCHEDULED_TIMER_SLACK_NS: libc::c_ulong = 1_000;
 
-/// Applies `config` to the calling process (its main thread); returns one warning per refusal.
+/// Applies `config` to the calling process (its main thread), all but its SCHED_FIFO priority
+/// ([`enter_loop`], once the ports exist); returns one warning per refusal.
 #[must_use]
 pub fn apply(config: &ProcessConfig) -> Vec<String> {
     let mut warnings = Vec::new();
@@ -24,19 +25,6 @@ pub fn apply(config: &ProcessConfig) -> Vec<String> {
                 "CPU {core} does not exist here (CPUs: {:?}); running unpinned",
                 cores.iter().map(|c| c.id).collect::<Vec<_>>()
             )),
-        }
-    }
-    if let Some(priority) = config.fifo_priority {
-        let param = libc::sched_param {
-            sched_priority: priority,
-        };
-        // SAFETY: plain syscall on the calling process with a valid sched_param.
-        let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-        if rc != 0 {
-            warnings.push(format!(
-                "SCHED_FIFO priority {priority} refused ({}); running SCHED_OTHER",
-                std::io::Error::last_os_error()
-            ));
         }
     }
     if config.wait == WaitStrategy::Scheduled {
@@ -57,6 +45,50 @@ pub fn apply(config: &ProcessConfig) -> Vec<String> {
             warnings.push(format!(
                 "mlockall refused ({}); pages fault in during the loop's first seconds \
                  (run as root, raise `ulimit -l` above ~32 MB, or set lock_memory = false)",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    warnings
+}
+
+/// The process's memory is locked and its iceoryx2 ports exist: from here on it runs its loop.
+/// Moves it to SCHED_FIFO at `config.fifo_priority`, if set, and (with `lock_memory`) has the
+/// mappings made from now on locked page by page as they are touched rather than whole when
+/// they are made; returns a warning per refusal.
+///
+/// Both come last for the same reason: the ~8 ms of `mlockall` and port creation (which
+/// faults the shared memory in) ran at the loop's priority otherwise, and a SCHED_FIFO process
+/// keeps its CPU through a system call against a peer of equal priority; and a peer that
+/// restarts maps new ports into every process it talks to, which `MCL_FUTURE` alone would
+/// fault in whole, ~1 MB at once, inside a tick (measured: a restarted controller held the
+/// plant for 8 ms, then cost two deadline misses).
+#[must_use]
+pub fn enter_loop(config: &ProcessConfig) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if config.lock_memory {
+        // Without MCL_CURRENT this changes only how later mappings are locked; the current
+        // ones stay locked and resident.
+        // SAFETY: plain syscall; flags are valid constants.
+        let rc = unsafe { libc::mlockall(libc::MCL_FUTURE | libc::MCL_ONFAULT) };
+        let refused = std::io::Error::last_os_error();
+        // EPERM and ENOMEM: `apply` has said that memory cannot be locked here.
+        if rc != 0 && !matches!(refused.raw_os_error(), Some(libc::EPERM | libc::ENOMEM)) {
+            warnings.push(format!(
+                "cannot lock later mappings on fault ({refused}); a restarted peer's ports \
+                 are faulted in whole"
+            ));
+        }
+    }
+    if let Some(priority) = config.fifo_priority {
+        let param = libc::sched_param {
+            sched_priority: priority,
+        };
+        // SAFETY: plain syscall on the calling process with a valid sched_param.
+        let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+        if rc != 0 {
+            warnings.push(format!(
+                "SCHED_FIFO priority {priority} refused ({}); running SCHED_OTHER",
                 std::io::Error::last_os_error()
             ));
         }
@@ -102,14 +134,18 @@ mod tests {
         assert!(w[0].contains("CPU 100000 does not exist"), "{w:?}");
     }
 
-    /// `VmLck` of this process, kB.
-    fn locked_kb() -> u64 {
+    /// A `kB` line of this process's /proc status (`VmLck`, `VmRSS`).
+    fn status_kb(key: &str) -> u64 {
         let status = std::fs::read_to_string("/proc/self/status").expect("/proc/self/status");
         status
             .lines()
-            .find_map(|l| l.strip_prefix("VmLck:"))
+            .find_map(|l| l.strip_prefix(key)?.strip_prefix(':'))
             .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
-            .expect("a VmLck line")
+            .unwrap_or_else(|| panic!("a {key} line"))
+    }
+
+    fn locked_kb() -> u64 {
+        status_kb("VmLck")
     }
 
     #[test]
@@ -135,6 +171,26 @@ mod tests {
             let pages = std::hint::black_box(vec![1u8; 4 << 20]);
             assert!(locked_kb() >= before + 4000, "a new 4 MB mapping is locked");
             drop(pages);
+            // Once in the loop, a new mapping is locked as it is touched, not faulted in when it
+            // is made (VmLck counts it at once; what is resident says when it is faulted in).
+            let locked = ProcessConfig {
+                lock_memory: true,
+                ..ProcessConfig::default()
+            };
+            assert_eq!(enter_loop(&locked), Vec::<String>::new());
+            let before = status_kb("VmRSS");
+            let mut reserved = std::hint::black_box(Vec::<u8>::with_capacity(16 << 20));
+            assert!(
+                status_kb("VmRSS") < before + 8000,
+                "an untouched 16 MB mapping is not faulted in: {} kB resident, {before} before",
+                status_kb("VmRSS")
+            );
+            reserved.resize(16 << 20, 1);
+            assert!(
+                status_kb("VmRSS") >= before + 16000,
+                "touched, it is resident"
+            );
+            drop(std::hint::black_box(reserved));
         }
     }
 }

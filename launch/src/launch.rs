@@ -151,6 +151,9 @@ pub fn launch(opts: &Options) -> Result<u8> {
             .into());
         }
     }
+    if let Some(w) = standby_overload_warning(&config, &set) {
+        eprintln!("launch: warning: {w}");
+    }
     for e in &set.process {
         let program = e.program(&opts.bin_dir);
         if !program.is_file() {
@@ -484,6 +487,39 @@ fn judge(sup: &mut Supervisor, out: &Path, mut failed: bool) -> Result<u8> {
     Ok(u8::from(failed))
 }
 
+/// A realtime run with a standby whose loop processes poll (`spin`, `yield`): more pollers than
+/// CPUs miss deadlines by the hundred and make the replicas fail over back and forth
+/// (docs/faults.md, Hot standby). Not an error: the run is valid, only not at its best.
+fn standby_overload_warning(config: &Config, set: &ProcessSet) -> Option<String> {
+    use adrc_common::config::WaitStrategy;
+    if config.runtime.mode != Mode::Realtime || !set.has_standby() {
+        return None;
+    }
+    let rt = &config.runtime;
+    let polls = |p: &adrc_common::config::ProcessConfig| {
+        matches!(p.wait, WaitStrategy::Spin | WaitStrategy::Yield)
+    };
+    let pollers = set
+        .process
+        .iter()
+        .filter(|e| match e.role {
+            Role::Plant => polls(&rt.plant),
+            Role::Controller => polls(&rt.controller),
+            Role::Observer => polls(&rt.observer),
+            Role::Monitor => false,
+        })
+        .count();
+    let cpus = std::thread::available_parallelism().map_or(1, usize::from);
+    (pollers > cpus).then(|| {
+        format!(
+            "{pollers} processes of this standby run poll for their input on {cpus} CPU(s); \
+             they will miss deadlines and fail over back and forth. For realtime with a \
+             standby use --config config/standby.toml (every loop process `scheduled`, \
+             under SCHED_FIFO)"
+        )
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -518,5 +554,40 @@ mod tests {
         assert_ne!(a, b);
         assert!(a.to_string_lossy().ends_with("-lockstep"));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn set_with_standby() -> ProcessSet {
+        ProcessSet::default()
+            .with_standby(&[Role::Controller, Role::Observer])
+            .unwrap()
+    }
+
+    #[test]
+    fn polling_standby_runs_in_realtime_are_warned_about() {
+        let config = Config::default();
+        let cpus = std::thread::available_parallelism().map_or(1, usize::from);
+        // Five pollers (plant, two controllers, two observers) by default.
+        assert_eq!(
+            standby_overload_warning(&config, &set_with_standby()).is_some(),
+            5 > cpus
+        );
+        // Without a standby, in lockstep, or with every loop process scheduled: no warning.
+        assert!(standby_overload_warning(&config, &ProcessSet::default()).is_none());
+        let mut lockstep = config.clone();
+        lockstep.runtime.mode = Mode::Lockstep;
+        assert!(standby_overload_warning(&lockstep, &set_with_standby()).is_none());
+        let shipped = Config::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/standby.toml"),
+        )
+        .expect("config/standby.toml loads");
+        for p in [
+            &shipped.runtime.plant,
+            &shipped.runtime.controller,
+            &shipped.runtime.observer,
+        ] {
+            assert_eq!(p.wait, adrc_common::config::WaitStrategy::Scheduled);
+            assert!(p.lock_memory && p.fifo_priority.is_some() && p.core.is_some());
+        }
+        assert!(standby_overload_warning(&shipped, &set_with_standby()).is_none());
     }
 }

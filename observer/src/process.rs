@@ -5,9 +5,9 @@
 //! (the ESO (13)); the benchmark's loop-shaped floor runs the very same loop with an estimator
 //! that only copies fields.
 
-use adrc_common::config::Config;
-use adrc_common::gate::{TickGate, Verdict};
-use adrc_common::replica::{FirstCopy, Replica};
+use adrc_common::config::{Config, Mode};
+use adrc_common::gate::{Rejection, TickGate, Verdict};
+use adrc_common::replica::{Replica, ServedCopy, LOCKSTEP_FAILOVER_NS};
 use adrc_common::sample::{Estimate, Torque};
 use adrc_ipc::clock::monotonic_ns;
 use adrc_ipc::pace::{prepare_wait, Pacer};
@@ -30,7 +30,9 @@ pub fn run(
     mut estimate: impl FnMut(&Torque) -> Estimate,
 ) -> Result<()> {
     let rt = &config.runtime;
-    warn_all("observer", &sched::apply(&rt.observer));
+    // Replica b may have a CPU of its own (`standby_core`).
+    let scheduling = rt.observer.for_replica(replica);
+    warn_all("observer", &sched::apply(&scheduling));
     let node = LoopNode::replica(prefix, Role::Observer, replica, config)?;
     // Deeper than a hold and than the plant's catch-up (up to `catch_up_ticks` ticks back to
     // back after a short stall): an overflow here would throw the ESO's estimate away (it
@@ -47,46 +49,74 @@ pub fn run(
         node.outbox::<Estimate>(Stream::Estimate, rt.controller.wait.needs_notification())?;
     let (wait, budget_ns) = (rt.observer.wait, rt.observer.spin_budget_us * 1000);
     let mut gate = TickGate::new();
-    let mut copies = FirstCopy::default();
+    let mut served = ServedCopy::default();
+    let lockstep = config.runtime.mode == Mode::Lockstep;
+    // The plant's torque deadline (plant::protocol), computed the same way.
+    let period_ns = (config.scenario.period_s * 1e9).round() as u64;
+    let deadline_ns = (config.runtime.deadline_fraction * period_ns as f64) as u64;
     let mut pacer = Pacer::for_process(config, &rt.observer);
 
+    warn_all("observer", &sched::enter_loop(&scheduling));
     let corruption = Corruption::on_sigusr1()?;
     let mut last_input_ns = monotonic_ns();
     while !node.termination_requested() {
         // Spinning while the plant is gone would burn a core for nothing: back off when idle.
         let strategy = prepare_wait(wait, last_input_ns, pacer.as_mut());
-        let deadline = monotonic_ns() + SLICE_NS;
-        let Some(torque) = torques.recv_until(strategy, budget_ns, deadline, Some)? else {
-            continue;
-        };
+        let now_ns = monotonic_ns();
+        let deadline = served
+            .due_ns()
+            .map_or(now_ns + SLICE_NS, |d| d.min(now_ns + SLICE_NS));
+        let received = torques.recv_until(strategy, budget_ns, deadline, Some)?;
         let received_ns = monotonic_ns();
-        last_input_ns = received_ns;
-        // With a standby controller every Torque(k) comes twice: the ESO integrates the
-        // first copy (in sync, both carry the same bits).
-        if copies.is_other_copy(&torque) {
-            continue;
+        let mut ready: [Option<Torque>; 2] = [None, None];
+        match received {
+            Some(torque) => {
+                last_input_ns = received_ns;
+                if let Some(pacer) = pacer.as_mut() {
+                    let h = &torque.header;
+                    pacer.arrived(h.epoch, h.tick, h.publish_ns, received_ns);
+                }
+                if !torque.is_finite() {
+                    gate.count(Rejection::NonFinite);
+                    continue;
+                }
+                // With a standby controller every Torque(k) comes twice: the ESO integrates
+                // the copy the plant applies (ServedCopy).
+                let due_ns = if lockstep {
+                    received_ns + LOCKSTEP_FAILOVER_NS
+                } else {
+                    torque.state_publish_ns + deadline_ns
+                };
+                let mut n = 0;
+                let newer = served.offer(torque, due_ns, |t| {
+                    ready[n] = Some(t);
+                    n += 1;
+                });
+                if !newer {
+                    gate.count(Rejection::OutOfOrder);
+                }
+            }
+            None => ready[0] = served.take_due(received_ns),
         }
-        // A new epoch needs nothing special here: the estimator re-initialises on any epoch
-        // change or gap.
-        if let Verdict::Reject(_) =
-            gate.admit(torque.header.epoch, torque.header.tick, torque.is_finite())
-        {
-            continue;
+        for torque in ready.into_iter().flatten() {
+            // A new epoch needs nothing special here: the estimator re-initialises on any
+            // epoch change or gap.
+            if let Verdict::Reject(_) = gate.admit(torque.header.epoch, torque.header.tick, true) {
+                continue;
+            }
+            let mut out = estimate(&torque);
+            if corruption.active() {
+                out.zeta_hat_nm = [f64::NAN; 3];
+            }
+            out.header.flags |= replica.flag();
+            out.header.rejected_samples = gate.rejected().total() as u32;
+            out.header.publish_ns = monotonic_ns();
+            out.compute_ns = out.header.publish_ns - received_ns;
+            estimates.send(&out)?;
         }
-        if let Some(pacer) = pacer.as_mut() {
-            let h = &torque.header;
-            pacer.arrived(h.epoch, h.tick, h.publish_ns, received_ns);
-        }
-        copies.taken(&torque);
-        let mut out = estimate(&torque);
-        if corruption.active() {
-            out.zeta_hat_nm = [f64::NAN; 3];
-        }
-        out.header.flags |= replica.flag();
-        out.header.rejected_samples = gate.rejected().total() as u32;
-        out.header.publish_ns = monotonic_ns();
-        out.compute_ns = out.header.publish_ns - received_ns;
-        estimates.send(&out)?;
+        // Between ticks: a restarted peer's ports are connected now, not in the next tick.
+        estimates.update_connections()?;
+        torques.update_connections()?;
     }
     if let Some(pacer) = &pacer {
         eprintln!("observer: {}", pacer.report());

@@ -58,6 +58,7 @@ pub fn run(prefix: &str, config: &Config, mut vehicle: impl Vehicle) -> Result<(
 
     // The epoch is this run's start time: a restarted plant always has a larger one.
     let mut protocol = TickProtocol::new(monotonic_ns(), config);
+    warn_all(name, &sched::enter_loop(&rt.plant));
     let stop = || node.termination_requested();
     let Some(missing) =
         states.wait_for_subscribers(STATE_SUBSCRIBERS, protocol.startup_deadline_ns(), stop)
@@ -147,5 +148,9 @@ pub fn run(prefix: &str, config: &Config, mut vehicle: impl Vehicle) -> Result<(
         };
         let act = protocol.after_wait(fresh, state.header.publish_ns, monotonic_ns());
         vehicle.step_with_flags(&act.torque_nm, act.flags);
+        // A restarted peer's ports are connected here, between ticks, not inside the next
+        // tick's send or wait.
+        states.update_connections()?;
+        torques.update_connections()?;
     }
 }

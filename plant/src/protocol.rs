@@ -40,10 +40,9 @@ const MONITOR_RESERVE_TICKS: u64 = 64;
 
 /// Lockstep has no deadline: once the standby controller's `Torque(k)` is there, the plant
 /// waits this much longer for the serving one's before it fails over (docs/design.md, Hot
-/// standby). PX4's EKF2 selector calls an instance unhealthy after 20 ms without output;
-/// longer than any descheduling a live controller sees here, so a slow replica is not
-/// mistaken for a dead one.
-pub const LOCKSTEP_FAILOVER_NS: u64 = 20_000_000;
+/// standby): longer than any descheduling a live controller sees here, so a slow replica is
+/// not mistaken for a dead one. The observers wait as long ([`adrc_common::replica::ServedCopy`]).
+pub use adrc_common::replica::LOCKSTEP_FAILOVER_NS;
 
 /// How tick k started against the realtime schedule (all zero in lockstep).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

@@ -13,11 +13,19 @@ use std::fs;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use adrc_common::config::{Law, Mode};
-use support::{assert_same_bytes, machine_serial, read_json, scenario, Run};
+use adrc_common::config::{Config, Law, Mode};
+use adrc_common::flags;
+use support::{
+    assert_same_bytes, attitude_errors, machine_serial, read_json, read_ticks, scenario,
+    workspace_dir, Run,
+};
 
-/// Watchdog of one lockstep launcher run (10 s of simulated time take ~1 s here).
+/// Watchdog of one launcher run (lockstep: 10 s of simulated time take ~1 s here; realtime 10 s).
 const RUN_TIMEOUT: Duration = Duration::from_secs(120);
+/// Realtime with a standby: how far |q̃_v| may stray from `sim`'s on any tick (the issue's
+/// bound; fault-free realtime runs stay within ~3e-4 of it, the tick-to-tick jitter of
+/// which estimate a controller had in hand).
+const REALTIME_QV_TOLERANCE: f64 = 1e-3;
 
 /// Runs the paper scenario in lockstep with both standbys and `faults`, and `sim` beside it;
 /// returns the run and the two run directories (launch, sim).
@@ -39,6 +47,130 @@ fn lockstep_with_standby(tag: &str, faults: &[&str]) -> (Run, PathBuf, PathBuf) 
     }
     let out = run.launch(&config, extra, RUN_TIMEOUT, "the standby run");
     (run, out, sim)
+}
+
+/// The paper scenario in realtime with the runtime of `config/standby.toml` (every loop
+/// process `scheduled` under SCHED_FIFO: six processes on two CPUs).
+fn realtime_standby_config() -> Config {
+    let shipped = Config::load(&workspace_dir().join("config/standby.toml"))
+        .expect("config/standby.toml loads");
+    let mut c = scenario(10.0, Mode::Realtime);
+    c.runtime = shipped.runtime;
+    c.runtime.mode = Mode::Realtime;
+    c
+}
+
+/// Runs the paper scenario in realtime with both standbys and `faults`, and `sim` beside it.
+fn realtime_with_standby(tag: &str, faults: &[&str]) -> (Run, PathBuf, PathBuf) {
+    let mut run = Run::new(tag);
+    let config = run.write_config("config.toml", &realtime_standby_config());
+    let sim = run.path("sim");
+    run.sim_reference("sim", &config, Law::Adrc, &sim);
+    let mut extra: Vec<OsString> = vec![
+        "--standby".into(),
+        "controller,observer".into(),
+        "--restart".into(),
+        "on-failure".into(),
+    ];
+    for f in faults {
+        extra.extend(["--fault".into(), (*f).into()]);
+    }
+    let out = run.launch(&config, extra, RUN_TIMEOUT, "the realtime standby run");
+    (run, out, sim)
+}
+
+/// Realtime runs with a fault at 3 s: the ticks from just before it to well after the
+/// restarted replica (0.1 s later) is back, where the loss must be invisible.
+const FAULT_WINDOW: std::ops::RangeInclusive<u64> = 2_990..=3_500;
+/// Outside the fault's window the machine's noise is allowed what a fault-free realtime run
+/// is allowed (`system_loop`'s budget: this 2-vCPU VM stalls both vCPUs for ~1 ms now and
+/// then, which no configuration avoids).
+const NOISE_BUDGET_TICKS: u64 = 30;
+
+/// The loss was invisible: over [`FAULT_WINDOW`] no tick without a fresh torque, no failsafe
+/// and no degraded tick, at most one deadline miss; over the run no failsafe, the bounds held,
+/// at most [`NOISE_BUDGET_TICKS`] misses, ticks without torque and extra degraded ticks, and
+/// |q̃_v| within [`REALTIME_QV_TOLERANCE`] of `sim`'s on every tick.
+fn assert_invisible(out: &std::path::Path, sim: &std::path::Path, what: &str) {
+    let summary = read_json(&out.join("summary.json"));
+    let reference = read_json(&sim.join("summary.json"));
+    let count = |v: &serde_json::Value, key: &str| v[key].as_u64().unwrap_or(u64::MAX);
+    assert_eq!(count(&summary, "failsafe_ticks"), 0, "{what}: {summary:#}");
+    assert_eq!(
+        count(&summary, "torque_bound_violations"),
+        0,
+        "{what}: {summary:#}"
+    );
+    assert_eq!(
+        count(&summary, "applied_torque_violations"),
+        0,
+        "{what}: {summary:#}"
+    );
+    for key in ["deadline_misses", "ticks_without_torque"] {
+        assert!(
+            count(&summary, key) <= NOISE_BUDGET_TICKS,
+            "{what}: {key}: {summary:#}"
+        );
+    }
+    assert!(
+        count(&summary, "degraded_ticks")
+            <= count(&reference, "degraded_ticks") + NOISE_BUDGET_TICKS,
+        "{what}: degraded ticks: {summary:#}"
+    );
+    let rows = read_ticks(&out.join("ticks.csv"));
+    let sim_rows = read_ticks(&sim.join("ticks.csv"));
+    assert_eq!(rows.len(), sim_rows.len(), "{what}: every tick recorded");
+
+    let window: Vec<_> = rows
+        .iter()
+        .filter(|r| FAULT_WINDOW.contains(&r.tick))
+        .collect();
+    let flagged = |bit: u32| window.iter().filter(|r| r.flags & bit != 0).count();
+    let without: Vec<u64> = window
+        .iter()
+        .filter(|r| !r.has_torque())
+        .map(|r| r.tick)
+        .collect();
+    assert!(
+        without.is_empty(),
+        "{what}: ticks without a torque at the fault: {without:?}"
+    );
+    assert_eq!(
+        flagged(flags::FAILSAFE),
+        0,
+        "{what}: failsafe ticks at the fault"
+    );
+    assert_eq!(
+        flagged(flags::DEGRADED),
+        0,
+        "{what}: degraded ticks at the fault"
+    );
+    assert!(
+        flagged(flags::DEADLINE_MISSED) <= 1,
+        "{what}: {} deadline misses at the fault (at most 1)",
+        flagged(flags::DEADLINE_MISSED)
+    );
+
+    let (got, want) = (attitude_errors(&rows), attitude_errors(&sim_rows));
+    let (worst_tick, worst) = got
+        .iter()
+        .zip(&want)
+        .map(|(g, w)| (g - w).abs())
+        .enumerate()
+        .fold((0, 0.0f64), |best, (k, d)| {
+            // NaN (a tick without q_d) fails too: it is never below the tolerance.
+            if d.is_nan() || d > best.1 {
+                (k, if d.is_nan() { f64::INFINITY } else { d })
+            } else {
+                best
+            }
+        });
+    eprintln!("{what}: max | |q̃_v| − sim's | = {worst:.3e} at tick {worst_tick}");
+    assert!(
+        worst <= REALTIME_QV_TOLERANCE,
+        "{what}: |q̃_v| strays {worst:.3e} from sim's at tick {worst_tick} (at most \
+         {REALTIME_QV_TOLERANCE:e})"
+    );
 }
 
 fn log(out: &std::path::Path, name: &str) -> String {
@@ -132,5 +264,36 @@ fn lockstep_corrupt_serving_observer_is_rejected_and_the_standby_serves() {
         by_controller > 0,
         "the controllers rejected a's NaN estimates: {summary:#}"
     );
+    run.finish();
+}
+
+#[test]
+fn realtime_sigkill_of_the_serving_controller_is_invisible() {
+    let _serial = machine_serial();
+    let (run, out, sim) = realtime_with_standby("sb-rt-ctl", &["kill:controller@3"]);
+    assert_invisible(&out, &sim, "SIGKILL of controller a at 3 s");
+    // b took over at the kill (a restarted a, in sync again, may serve later: a miss of b's
+    // is a failure like any other).
+    let plant = log(&out, "plant");
+    assert!(
+        plant.contains("failover(s)"),
+        "the plant failed over:\n{plant}"
+    );
+    run.finish();
+}
+
+#[test]
+fn realtime_sigkill_of_the_serving_observer_is_invisible() {
+    let _serial = machine_serial();
+    let (run, out, sim) = realtime_with_standby("sb-rt-obs", &["kill:observer@3"]);
+    assert_invisible(&out, &sim, "SIGKILL of observer a at 3 s");
+    run.finish();
+}
+
+#[test]
+fn realtime_300_ms_freeze_of_the_serving_observer_is_invisible() {
+    let _serial = machine_serial();
+    let (run, out, sim) = realtime_with_standby("sb-rt-frz", &["freeze:observer@3+0.3"]);
+    assert_invisible(&out, &sim, "SIGSTOP of observer a for 300 ms at 3 s");
     run.finish();
 }

@@ -132,6 +132,7 @@ impl<'a> Session<'a> {
         std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
         output::write_config(out, config).context("writing config.toml")?;
         warn_all("monitor", &sched::apply(&rt.monitor));
+        warn_all("monitor", &sched::enter_loop(&rt.monitor));
         // Started before the log's pages are faulted in and the loop starts, so the record
         // covers the whole run; a thread of its own at nice 19, never the drain loop's work,
         // and after the pinning, so that it shares the monitor's CPU rather than the loop's.
