@@ -297,6 +297,55 @@ impl Default for ObserverConfig {
     }
 }
 
+/// How a run departs from the paper's exact scenario: the vehicle the controller and the ESO
+/// assume (the config's `[vehicle]`) against the one the plant integrates, the gyro, the
+/// actuators and the disturbance (docs/robustness.md). Every default is "no departure": with
+/// them the run is the paper's, bit for bit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobustnessConfig {
+    /// δ_i of the true inertia J_true = diag(1 + δ_i)·J the plant integrates (8); the law (16),
+    /// (17) and the ESO (13) (ζ̂ = Jη₁) keep the nominal J. A fraction: 0.15 is +15 %.
+    pub inertia_error: [f64; 3],
+    /// Standard deviation σ of the white noise added to each component of the measured ω, rad/s.
+    pub gyro_noise_rad_s: f64,
+    /// Constant bias added to the measured ω, rad/s.
+    pub gyro_bias_rad_s: [f64; 3],
+    /// Seed of the gyro noise: the same seed draws the same noise, bit for bit.
+    pub noise_seed: u64,
+    /// Ticks between the plant's state and the measurement the controller receives: State(k)
+    /// carries q and ω of tick max(k − d, 0).
+    pub measurement_delay_ticks: u64,
+    /// Scale of the actuator bound: Γ̄, M_i2 and M_i1 of (16) are all multiplied by it.
+    pub actuator_bound_scale: f64,
+    /// Scale of the external disturbance Γ_d (slow term and pulses together).
+    pub disturbance_scale: f64,
+}
+
+impl Default for RobustnessConfig {
+    fn default() -> Self {
+        RobustnessConfig {
+            inertia_error: [0.0; 3],
+            gyro_noise_rad_s: 0.0,
+            gyro_bias_rad_s: [0.0; 3],
+            noise_seed: 0,
+            measurement_delay_ticks: 0,
+            actuator_bound_scale: 1.0,
+            disturbance_scale: 1.0,
+        }
+    }
+}
+
+impl RobustnessConfig {
+    /// True when the measured q and ω differ from the plant's: noise, bias or delay.
+    #[must_use]
+    pub fn sensor_is_ideal(&self) -> bool {
+        self.gyro_noise_rad_s == 0.0
+            && self.gyro_bias_rad_s == [0.0; 3]
+            && self.measurement_delay_ticks == 0
+    }
+}
+
 /// How the process set is driven (docs/design.md, Modes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -460,6 +509,8 @@ pub struct Config {
     pub controller: ControllerConfig,
     /// The ESO.
     pub observer: ObserverConfig,
+    /// Model error, sensor and actuator departures from the paper's scenario (all off by default).
+    pub robustness: RobustnessConfig,
     /// The multi-process runtime (ignored by `sim`).
     pub runtime: RuntimeConfig,
 }
@@ -634,6 +685,58 @@ impl Config {
             ));
         }
 
+        let m = &self.robustness;
+        check_finite("robustness.inertia_error", &m.inertia_error)?;
+        for i in 0..3 {
+            if m.inertia_error[i] <= -1.0 {
+                return Err(invalid(
+                    format!("robustness.inertia_error[{i}]"),
+                    format!(
+                        "must be > -1 (J_true = (1 + δ)·J must stay positive; got {})",
+                        m.inertia_error[i]
+                    ),
+                ));
+            }
+        }
+        check_finite("robustness.gyro_noise_rad_s", &[m.gyro_noise_rad_s])?;
+        if m.gyro_noise_rad_s < 0.0 {
+            return Err(invalid(
+                "robustness.gyro_noise_rad_s",
+                format!(
+                    "must be >= 0 (a standard deviation; got {})",
+                    m.gyro_noise_rad_s
+                ),
+            ));
+        }
+        check_finite("robustness.gyro_bias_rad_s", &m.gyro_bias_rad_s)?;
+        if m.measurement_delay_ticks >= s.horizon_ticks() {
+            return Err(invalid(
+                "robustness.measurement_delay_ticks",
+                format!(
+                    "must be shorter than the run (got {} >= its {} ticks)",
+                    m.measurement_delay_ticks,
+                    s.horizon_ticks()
+                ),
+            ));
+        }
+        check_finite("robustness.actuator_bound_scale", &[m.actuator_bound_scale])?;
+        if !(m.actuator_bound_scale > 0.0 && m.actuator_bound_scale <= 1.0) {
+            return Err(invalid(
+                "robustness.actuator_bound_scale",
+                format!(
+                    "must be in (0, 1] (weaker actuators; got {})",
+                    m.actuator_bound_scale
+                ),
+            ));
+        }
+        check_finite("robustness.disturbance_scale", &[m.disturbance_scale])?;
+        if m.disturbance_scale < 0.0 {
+            return Err(invalid(
+                "robustness.disturbance_scale",
+                format!("must be >= 0 (got {})", m.disturbance_scale),
+            ));
+        }
+
         let rt = &self.runtime;
         check_finite("runtime.deadline_fraction", &[rt.deadline_fraction])?;
         if !(rt.deadline_fraction > 0.0 && rt.deadline_fraction < 1.0) {
@@ -702,7 +805,34 @@ impl Config {
         let d = &self.disturbance;
         let e = std::f64::consts::E;
         let slow = [(1.0 + e) * 1e-3, (1.0 + e) * 1e-3, 1e-3];
-        std::array::from_fn(|i| d.slow_gain.abs() * slow[i] + d.pulse_amplitude_nm.abs())
+        let scale = self.robustness.disturbance_scale;
+        std::array::from_fn(|i| (d.slow_gain.abs() * slow[i] + d.pulse_amplitude_nm.abs()) * scale)
+    }
+
+    /// The actuator bound Γ̄ in force: `vehicle.torque_limit_nm` times
+    /// `robustness.actuator_bound_scale` (exactly the configured one at the default scale 1).
+    #[must_use]
+    pub fn torque_limit_nm(&self) -> [f64; 3] {
+        let s = self.robustness.actuator_bound_scale;
+        self.vehicle.torque_limit_nm.map(|l| l * s)
+    }
+
+    /// The saturation levels (M_i1, M_i2) of law (16) in force: the configured ones times
+    /// `robustness.actuator_bound_scale`, scaled with Γ̄ so that M_i1 < M_i2 ≤ Γ̄ still holds and
+    /// the feedback keeps its share of the authority.
+    #[must_use]
+    pub fn saturation_levels_nm(&self) -> ([f64; 3], [f64; 3]) {
+        let s = self.robustness.actuator_bound_scale;
+        let c = &self.controller;
+        (c.m1_nm.map(|m| m * s), c.m2_nm.map(|m| m * s))
+    }
+
+    /// The inertia the plant integrates: J_true = diag(1 + δ_i)·J, kg·m² (the controller and the
+    /// ESO use the nominal `vehicle.inertia_kg_m2`).
+    #[must_use]
+    pub fn true_inertia_kg_m2(&self) -> [f64; 3] {
+        let d = self.robustness.inertia_error;
+        std::array::from_fn(|i| self.vehicle.inertia_kg_m2[i] * (1.0 + d[i]))
     }
 
     /// The paper's sufficient conditions of Proposition 2 that these parameters do not meet,
@@ -880,6 +1010,40 @@ mod tests {
             e.contains("`runtime.spin_margin_us` must be shorter"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn robustness_defaults_leave_the_paper_scenario_exactly() {
+        let c = Config::default();
+        assert_eq!(c.torque_limit_nm(), c.vehicle.torque_limit_nm);
+        assert_eq!(
+            c.saturation_levels_nm(),
+            (c.controller.m1_nm, c.controller.m2_nm)
+        );
+        assert_eq!(c.true_inertia_kg_m2(), c.vehicle.inertia_kg_m2);
+        assert!(c.robustness.sensor_is_ideal());
+        let mut bias = Config::default();
+        bias.robustness.gyro_bias_rad_s[1] = 1e-3;
+        assert!(!bias.robustness.sensor_is_ideal());
+    }
+
+    #[test]
+    fn the_bound_scale_scales_the_actuator_and_both_saturation_levels() {
+        let c = Config::from_toml_str(
+            "[robustness]\nactuator_bound_scale = 0.5\ninertia_error = [0.1, -0.2, 0.0]\n\
+             disturbance_scale = 2.0",
+        )
+        .unwrap();
+        assert_eq!(c.torque_limit_nm(), [4.8e-3, 4.8e-3, 2.45e-3]);
+        let (m1, m2) = c.saturation_levels_nm();
+        assert_eq!(m2, [4.8e-3, 4.8e-3, 2.45e-3]);
+        assert_eq!(m1, [2.75e-3, 2.75e-3, 1.7e-3]);
+        let j = c.true_inertia_kg_m2();
+        assert!((j[0] - 1.199e-5).abs() < 1e-18 && (j[1] - 0.88e-5).abs() < 1e-18);
+        assert_eq!(j[2], c.vehicle.inertia_kg_m2[2]);
+        let nominal = Config::default().disturbance_bound_nm();
+        let k0 = c.disturbance_bound_nm();
+        assert!((0..3).all(|i| (k0[i] - 2.0 * nominal[i]).abs() < 1e-15));
     }
 
     #[test]
@@ -1118,6 +1282,72 @@ mod tests {
             "observer.bandwidth_rad_s",
             "with discretisation = \"euler\" needs bandwidth_rad_s * scenario.period_s < 2 (got 2)",
         ),
+        // [robustness]
+        (
+            "[robustness]\ninertia_error = [0.0, nan, 0.0]",
+            "robustness.inertia_error[1]",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[robustness]\ninertia_error = [0.0, 0.0, -1.0]",
+            "robustness.inertia_error[2]",
+            "must be > -1 (J_true = (1 + δ)·J must stay positive; got -1)",
+        ),
+        (
+            "[robustness]\ninertia_error = [-1.5, 0.0, 0.0]",
+            "robustness.inertia_error[0]",
+            "must be > -1 (J_true = (1 + δ)·J must stay positive; got -1.5)",
+        ),
+        (
+            "[robustness]\ngyro_noise_rad_s = -0.01",
+            "robustness.gyro_noise_rad_s",
+            "must be >= 0 (a standard deviation; got -0.01)",
+        ),
+        (
+            "[robustness]\ngyro_noise_rad_s = inf",
+            "robustness.gyro_noise_rad_s",
+            "must be finite (got inf)",
+        ),
+        (
+            "[robustness]\ngyro_bias_rad_s = [0.0, 0.0, nan]",
+            "robustness.gyro_bias_rad_s[2]",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[robustness]\nmeasurement_delay_ticks = 10000",
+            "robustness.measurement_delay_ticks",
+            "must be shorter than the run (got 10000 >= its 10000 ticks)",
+        ),
+        (
+            "[robustness]\nactuator_bound_scale = 0.0",
+            "robustness.actuator_bound_scale",
+            "must be in (0, 1] (weaker actuators; got 0)",
+        ),
+        (
+            "[robustness]\nactuator_bound_scale = -0.5",
+            "robustness.actuator_bound_scale",
+            "must be in (0, 1] (weaker actuators; got -0.5)",
+        ),
+        (
+            "[robustness]\nactuator_bound_scale = 1.01",
+            "robustness.actuator_bound_scale",
+            "must be in (0, 1] (weaker actuators; got 1.01)",
+        ),
+        (
+            "[robustness]\nactuator_bound_scale = nan",
+            "robustness.actuator_bound_scale",
+            "must be finite (got NaN)",
+        ),
+        (
+            "[robustness]\ndisturbance_scale = -1.0",
+            "robustness.disturbance_scale",
+            "must be >= 0 (got -1)",
+        ),
+        (
+            "[robustness]\ndisturbance_scale = inf",
+            "robustness.disturbance_scale",
+            "must be finite (got inf)",
+        ),
         // [runtime]
         (
             "[runtime]\ndeadline_fraction = nan",
@@ -1290,6 +1520,12 @@ mod tests {
             "[runtime.monitor]\nfifo_priority = 99",
             "[disturbance]\nslow_gain = 0.0\npulse_amplitude_nm = 0.0\npulse_sign = [0.0, 0.0, 0.0]",
             "[reference]\namplitude_rad_s = [0.0, 0.0, 0.0]\nfrequency_rad_s = [0.0, 0.0, 0.0]",
+            "[robustness]\ninertia_error = [-0.999, 5.0, 0.0]",
+            "[robustness]\ngyro_noise_rad_s = 0.0\ngyro_bias_rad_s = [-1.0, 0.0, 1.0]",
+            "[robustness]\nmeasurement_delay_ticks = 9999",
+            "[robustness]\nactuator_bound_scale = 1.0",
+            "[robustness]\nactuator_bound_scale = 0.001",
+            "[robustness]\ndisturbance_scale = 0.0",
         ] {
             if let Err(e) = Config::from_toml_str(toml) {
                 panic!("{toml:?} is inside the bounds but was refused: {e}");

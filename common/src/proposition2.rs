@@ -76,10 +76,12 @@ impl fmt::Display for NotMet {
 #[must_use]
 pub fn not_met(config: &Config) -> Vec<NotMet> {
     let c = &config.controller;
+    // The levels and the disturbance in force (scaled by `[robustness]`).
+    let (m1_nm, m2_nm) = config.saturation_levels_nm();
     let k0 = config.disturbance_bound_nm();
     let mut out = Vec::new();
     for i in 0..3 {
-        let margin = c.m2_nm[i] - c.m1_nm[i];
+        let margin = m2_nm[i] - m1_nm[i];
         if k0[i] >= margin {
             out.push(NotMet {
                 axis: i + 1,
@@ -89,11 +91,11 @@ pub fn not_met(config: &Config) -> Vec<NotMet> {
             });
         }
         let needed = 3.0 * c.lambda_nm_s_rad[i] * c.rho_rad_s[i];
-        if c.m1_nm[i] < needed {
+        if m1_nm[i] < needed {
             out.push(NotMet {
                 axis: i + 1,
                 condition: Condition::InnerLevel,
-                lhs_nm: c.m1_nm[i],
+                lhs_nm: m1_nm[i],
                 rhs_nm: needed,
             });
         }
