@@ -112,6 +112,8 @@ impl FloorPlant {
             omega_rad_s: [0.0; 3],
             applied_torque_nm: self.applied_torque_nm,
             disturbance_nm: [0.0; 3],
+            true_q: [1.0, 0.0, 0.0, 0.0],
+            true_omega_rad_s: [0.0; 3],
             ..State::default()
         }
     }

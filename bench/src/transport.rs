@@ -331,8 +331,11 @@ mod tests {
         // Header: tick, epoch, publish_ns (u64) + flags, rejected_samples (u32).
         let header = 3 * 8 + 2 * 4;
         assert_eq!(size_of::<adrc_common::sample::Header>(), header);
-        // State: header, t_s, q[4], ω[3], applied[3], Γ_d[3], two u64.
-        assert_eq!(size_of::<State>(), header + 8 * (1 + 4 + 3 + 3 + 3 + 2));
+        // State: header, t_s, q[4], ω[3], applied[3], Γ_d[3], two u64, true q[4], true ω[3].
+        assert_eq!(
+            size_of::<State>(),
+            header + 8 * (1 + 4 + 3 + 3 + 3 + 2 + 4 + 3)
+        );
         // Torque: header, Γ[3], q_d[4], ω_d[3], q̃[4], ω_e[3], ζ̂[3], four u64, two u32.
         assert_eq!(
             size_of::<Torque>(),

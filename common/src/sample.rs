@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 use crate::attitude::{quat_from_array, Quat};
 
 /// iceoryx2 type name of [`State`].
-pub const STATE_TYPE_NAME: &str = "adrc_loop::State.v1";
+pub const STATE_TYPE_NAME: &str = "adrc_loop::State.v2";
 /// iceoryx2 type name of [`Torque`].
 pub const TORQUE_TYPE_NAME: &str = "adrc_loop::Torque.v1";
 /// iceoryx2 type name of [`Estimate`].
@@ -37,17 +37,22 @@ pub struct Header {
 }
 
 /// The plant's output at tick k: measured attitude and rate, plus truth for monitoring.
+///
+/// v2 added the truth at the end (`true_q`, `true_omega_rad_s`): with a sensor model
+/// (`[robustness]`: gyro noise, bias, delay) `q` and `omega_rad_s` are what the controller
+/// measures, the plant integrates the truth, and the monitor records both. With the ideal
+/// sensor of the defaults both pairs are equal.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("adrc_loop::State.v1")]
+#[type_name("adrc_loop::State.v2")]
 pub struct State {
     /// Tick, epoch, time stamp, flags (deadline missed, torque held, failsafe).
     pub header: Header,
     /// t_k = k·h, s.
     pub t_s: f64,
-    /// Attitude q(k), scalar first, unit norm.
+    /// Measured attitude q(k), scalar first, unit norm (the controller's input).
     pub q: [f64; 4],
-    /// Body angular velocity ω(k), rad/s.
+    /// Measured body angular velocity ω(k), rad/s (the controller's input).
     pub omega_rad_s: [f64; 3],
     /// Torque actually applied over [t_{k−1}, t_k] (after actuator saturation), N·m.
     pub applied_torque_nm: [f64; 3],
@@ -57,6 +62,10 @@ pub struct State {
     pub prev_loop_latency_ns: u64,
     /// How late the plant woke for this tick (actual − scheduled), ns; 0 outside realtime.
     pub tick_lateness_ns: u64,
+    /// True attitude q(k) the plant integrates, scalar first: ground truth, for the monitor only.
+    pub true_q: [f64; 4],
+    /// True body angular velocity ω(k), rad/s: ground truth, for the monitor only.
+    pub true_omega_rad_s: [f64; 3],
 }
 
 /// The controller's output at tick k, with everything it used to compute it.
@@ -126,6 +135,12 @@ impl State {
         Vector3::from(self.omega_rad_s)
     }
 
+    /// The true ω(k) as a vector.
+    #[must_use]
+    pub fn true_omega(&self) -> Vector3<f64> {
+        Vector3::from(self.true_omega_rad_s)
+    }
+
     /// True when every float is finite: a sample with NaN/Inf is never applied.
     #[must_use]
     pub fn is_finite(&self) -> bool {
@@ -134,6 +149,8 @@ impl State {
             && all_finite(&self.omega_rad_s)
             && all_finite(&self.applied_torque_nm)
             && all_finite(&self.disturbance_nm)
+            && all_finite(&self.true_q)
+            && all_finite(&self.true_omega_rad_s)
     }
 }
 
@@ -176,7 +193,10 @@ mod tests {
     #[test]
     fn layouts_have_the_expected_sizes() {
         assert_eq!(size_of::<Header>(), 32);
-        assert_eq!(size_of::<State>(), 32 + 8 + 4 * 8 + 3 * 3 * 8 + 2 * 8);
+        assert_eq!(
+            size_of::<State>(),
+            32 + 8 + 4 * 8 + 3 * 3 * 8 + 2 * 8 + 4 * 8 + 3 * 8
+        );
         assert_eq!(
             size_of::<Torque>(),
             32 + (3 + 4 + 3 + 4 + 3 + 3) * 8 + 4 * 8 + 2 * 4
@@ -190,6 +210,9 @@ mod tests {
         assert_eq!(offset_of!(State, header), 0);
         assert_eq!(offset_of!(State, t_s), 32);
         assert_eq!(offset_of!(State, q), 40);
+        // v2 appended the truth: every v1 field kept its place.
+        assert_eq!(offset_of!(State, tick_lateness_ns), 152);
+        assert_eq!(offset_of!(State, true_q), 160);
         assert_eq!(offset_of!(Torque, torque_nm), 32);
         assert_eq!(offset_of!(Torque, law), 32 + 20 * 8 + 4 * 8);
         assert_eq!(offset_of!(Estimate, zeta_hat_nm), 32);
@@ -214,6 +237,9 @@ mod tests {
         };
         assert!(s.is_finite());
         s.omega_rad_s[1] = f64::NAN;
+        assert!(!s.is_finite());
+        s.omega_rad_s[1] = 0.0;
+        s.true_omega_rad_s[2] = f64::INFINITY;
         assert!(!s.is_finite());
         let mut t = Torque::default();
         assert!(t.is_finite());

@@ -1,7 +1,7 @@
 //! The control laws of Section 4.2 and 5.1.
 
 use adrc_common::attitude::{rotation_matrix, Quat};
-use adrc_common::config::ControllerConfig;
+use adrc_common::config::{Config, ControllerConfig};
 use nalgebra::{Matrix3, Vector3};
 
 /// σ_M(s) of Definition 2, eq. (15): s inside (−M, M), sign(s)·M outside.
@@ -39,6 +39,19 @@ impl BoundedLawGains {
             rho_rad_s: Vector3::from(c.rho_rad_s),
             m1_nm: Vector3::from(c.m1_nm),
             m2_nm: Vector3::from(c.m2_nm),
+        }
+    }
+
+    /// The gains in force in a run of `config`: [`BoundedLawGains::from_config`] with M_i1 and
+    /// M_i2 scaled with the actuator bound (`robustness.actuator_bound_scale`,
+    /// [`Config::saturation_levels_nm`]).
+    #[must_use]
+    pub fn for_run(config: &Config) -> BoundedLawGains {
+        let (m1, m2) = config.saturation_levels_nm();
+        BoundedLawGains {
+            m1_nm: Vector3::from(m1),
+            m2_nm: Vector3::from(m2),
+            ..BoundedLawGains::from_config(&config.controller)
         }
     }
 }

@@ -54,10 +54,12 @@ impl Controller {
         config.validate()?;
         Ok(Controller {
             law,
-            gains: BoundedLawGains::from_config(&config.controller),
+            // The bounds in force (scaled with weaker actuators); the nominal J: the law knows
+            // the vehicle only as the config describes it (docs/robustness.md).
+            gains: BoundedLawGains::for_run(config),
             reference: Reference::new(config),
             inertia_kg_m2: Vector3::from(config.vehicle.inertia_kg_m2),
-            torque_limit_nm: Vector3::from(config.vehicle.torque_limit_nm),
+            torque_limit_nm: Vector3::from(config.torque_limit_nm()),
             max_estimate_age_ticks: config.controller.max_estimate_age_ticks,
             shortest_rotation: config.controller.shortest_rotation,
             hysteresis: config.controller.shortest_rotation_hysteresis,
@@ -353,6 +355,28 @@ mod tests {
         assert_eq!(t.header.flags & flags::DEGRADED, 0);
         assert_eq!(t.zeta_hat_nm, [1e-3, 0.0, 0.0]);
         assert_eq!(t.estimate_tick, 10);
+    }
+
+    #[test]
+    fn weaker_actuators_scale_both_levels_of_law_16() {
+        let mut cfg = Config::default();
+        cfg.robustness.actuator_bound_scale = 0.6;
+        let (m1, m2) = cfg.saturation_levels_nm();
+        let mut c = Controller::new(&cfg, Law::Adrc).unwrap();
+        // A large error: the feedback alone sits on the scaled M_i1, with a large ζ̂ the sum on
+        // the scaled M_i2.
+        let s = state(10, [0.0, 0.6, -0.48, 0.64]);
+        let t = c.on_state(&s, None);
+        for i in 0..3 {
+            assert_eq!(t.torque_nm[i].abs(), m1[i], "axis {i}: {:?}", t.torque_nm);
+        }
+        let mut e = estimate(10, 1, true);
+        e.zeta_hat_nm = [1.0, -1.0, 1.0];
+        let t = c.on_state(&s, Some(&e));
+        for i in 0..3 {
+            assert_eq!(t.torque_nm[i].abs(), m2[i], "axis {i}: {:?}", t.torque_nm);
+            assert!(m2[i] < cfg.controller.m2_nm[i]);
+        }
     }
 
     #[test]

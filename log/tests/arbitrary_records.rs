@@ -63,6 +63,8 @@ fn sample() -> impl Strategy<Value = LoopSample> {
                 disturbance_nm: applied,
                 prev_loop_latency_ns: prev,
                 tick_lateness_ns: late,
+                true_q: q,
+                true_omega_rad_s: omega_rad_s,
             })
         });
     let torque = (

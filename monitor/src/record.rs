@@ -2,12 +2,16 @@
 //!
 //! A row holds the state at tick k, the torque commanded at tick k, the ζ̂ used at tick k and
 //! the disturbance at t_k — nothing timing-dependent, so that the multi-process lockstep run
-//! writes the same bytes as the in-process simulation. Floats are written in Rust's shortest
+//! writes the same bytes as the in-process simulation. The state is the plant's true one; the
+//! controller's q̃ and ω_e are of what it measured (equal with the ideal sensor of the
+//! defaults, `[robustness]`), and [`TickRecord::true_errors`] recomputes them from the truth. Floats are written in Rust's shortest
 //! round-trip form (`{:?}`), so the file loses no precision.
 
 use std::io::{self, Write};
 
-use adrc_common::attitude::{error_angle_rad, quat_from_array, total_disturbance};
+use adrc_common::attitude::{
+    error_angle_rad, quat_from_array, quaternion_error, reference_velocity, total_disturbance, Quat,
+};
 use adrc_common::config::Config;
 use adrc_common::flags;
 use adrc_common::sample::{State, Torque};
@@ -20,17 +24,17 @@ pub struct TickRecord {
     pub tick: u64,
     /// t_k, s.
     pub t_s: f64,
-    /// q(k), scalar first.
+    /// The true q(k), scalar first.
     pub q: [f64; 4],
-    /// ω(k), rad/s.
+    /// The true ω(k), rad/s.
     pub omega_rad_s: [f64; 3],
     /// q_d(k).
     pub q_d: [f64; 4],
     /// ω_d(t_k), rad/s.
     pub omega_d_rad_s: [f64; 3],
-    /// q̃(k).
+    /// q̃(k) as the controller computed it (from the measured q).
     pub q_err: [f64; 4],
-    /// ω_e(k), rad/s.
+    /// ω_e(k) as the controller computed it (from the measured q and ω), rad/s.
     pub omega_e_rad_s: [f64; 3],
     /// Γ(k) commanded, N·m.
     pub torque_nm: [f64; 3],
@@ -62,8 +66,8 @@ impl TickRecord {
         TickRecord {
             tick: state.header.tick,
             t_s: state.t_s,
-            q: state.q,
-            omega_rad_s: state.omega_rad_s,
+            q: state.true_q,
+            omega_rad_s: state.true_omega_rad_s,
             q_d: torque.q_d,
             omega_d_rad_s: torque.omega_d_rad_s,
             q_err: torque.q_err,
@@ -76,7 +80,17 @@ impl TickRecord {
         }
     }
 
-    /// β̃ = 2 acos q̃₀, rad.
+    /// The true errors of the tick: q̃ = q_d⁻¹ ⊙ q (6) and ω_e = ω − Rᵀ(q̃)ω_d from the true q
+    /// and ω and the controller's q_d, ω_d, computed as the controller computes them, so that
+    /// with the ideal sensor they are its `q_err` and `omega_e_rad_s` bit for bit.
+    #[must_use]
+    pub fn true_errors(&self) -> (Quat, Vector3<f64>) {
+        let q_err = quaternion_error(&quat_from_array(self.q_d), &quat_from_array(self.q));
+        let omega_r = reference_velocity(&q_err, &Vector3::from(self.omega_d_rad_s));
+        (q_err, Vector3::from(self.omega_rad_s) - omega_r)
+    }
+
+    /// β̃ = 2 acos q̃₀ of the controller's q̃, rad.
     #[must_use]
     pub fn error_angle_rad(&self) -> f64 {
         error_angle_rad(&quat_from_array(self.q_err))
@@ -174,8 +188,8 @@ pub fn record_without_torque(config: &Config, state: &State) -> TickRecord {
     TickRecord {
         tick: state.header.tick,
         t_s: state.t_s,
-        q: state.q,
-        omega_rad_s: state.omega_rad_s,
+        q: state.true_q,
+        omega_rad_s: state.true_omega_rad_s,
         q_d: [f64::NAN; 4],
         omega_d_rad_s: config.reference.omega_d(state.t_s),
         q_err: [f64::NAN; 4],
@@ -200,6 +214,8 @@ mod tests {
             q: [0.1, 0.2, 0.3, 0.927_361_849_549_570_4],
             omega_rad_s: [1e-20, -2.5, 3.0],
             disturbance_nm: [1e-3, 2e-3, 3e-3],
+            true_q: [0.1, 0.2, 0.3, 0.927_361_849_549_570_4],
+            true_omega_rad_s: [1e-20, -2.5, 3.0],
             ..State::default()
         };
         let torque = Torque {
@@ -238,6 +254,45 @@ mod tests {
             None,
             "a column too many"
         );
+    }
+
+    #[test]
+    fn rows_carry_the_truth_and_true_errors_equal_the_controllers_with_an_ideal_sensor() {
+        let config = Config::default();
+        let mut controller_state = State {
+            t_s: 0.0,
+            q: [0.6, 0.0, 0.8, 0.0],
+            omega_rad_s: [0.1, -0.2, 0.3],
+            true_q: [0.6, 0.0, 0.8, 0.0],
+            true_omega_rad_s: [0.1, -0.2, 0.3],
+            ..State::default()
+        };
+        let q_d = quat_from_array([0.0, 1.0, 0.0, 0.0]);
+        let omega_d = Vector3::new(0.05, 0.0, -0.05);
+        let answer = |s: &State| {
+            // What the controller does with the measured q and ω (controller/src/node.rs).
+            let q_err = quaternion_error(&q_d, &s.attitude());
+            let omega_e = s.omega() - reference_velocity(&q_err, &omega_d);
+            Torque {
+                q_d: [q_d.w, q_d.i, q_d.j, q_d.k],
+                omega_d_rad_s: omega_d.into(),
+                q_err: [q_err.w, q_err.i, q_err.j, q_err.k],
+                omega_e_rad_s: omega_e.into(),
+                ..Torque::default()
+            }
+        };
+        let r = TickRecord::new(&config, &controller_state, &answer(&controller_state));
+        let (q_err, omega_e) = r.true_errors();
+        assert_eq!([q_err.w, q_err.i, q_err.j, q_err.k], r.q_err);
+        assert_eq!(<[f64; 3]>::from(omega_e), r.omega_e_rad_s);
+        // A biased, delayed measurement: the row keeps the truth, the true errors differ.
+        controller_state.q = [1.0, 0.0, 0.0, 0.0];
+        controller_state.omega_rad_s = [0.2, -0.2, 0.3];
+        let r = TickRecord::new(&config, &controller_state, &answer(&controller_state));
+        assert_eq!(r.q, [0.6, 0.0, 0.8, 0.0]);
+        assert_eq!(r.omega_rad_s, [0.1, -0.2, 0.3]);
+        let q = r.true_errors().0;
+        assert_ne!([q.w, q.i, q.j, q.k], r.q_err);
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! The run summary (`summary.json`) and the checks accumulated over ticks.
 
+use adrc_common::attitude::error_angle_rad;
 use adrc_common::config::{Config, Law};
 use adrc_common::flags;
 use adrc_common::proposition2::{self, NotMet};
@@ -199,7 +200,7 @@ impl SummaryBuilder {
         SummaryBuilder {
             law,
             period_s,
-            torque_limit_nm: config.vehicle.torque_limit_nm,
+            torque_limit_nm: config.torque_limit_nm(),
             ise: Ise::new(period_s),
             ticks: 0,
             last_qv_norm: f64::NAN,
@@ -219,10 +220,15 @@ impl SummaryBuilder {
     }
 
     /// Adds one tick; returns true when its commanded torque violates the bound Γ̄.
+    ///
+    /// The ISE (19)–(21) and |q̃_v| are of the true errors ([`TickRecord::true_errors`]): with
+    /// a sensor model the controller's own q̃ and ω_e are of its measurement; with the ideal
+    /// sensor both are the same bits.
     pub fn add(&mut self, r: &TickRecord) -> bool {
         self.ticks += 1;
-        self.ise.add(r.error_angle_rad(), &r.omega_e_rad_s);
-        self.last_qv_norm = r.q_err_vector_norm();
+        let (q_err, omega_e) = r.true_errors();
+        self.ise.add(error_angle_rad(&q_err), &omega_e.into());
+        self.last_qv_norm = q_err.imag().norm();
         if r.tick == self.half_second_tick {
             self.qv_at_half_second = Some(self.last_qv_norm);
         }

@@ -124,7 +124,8 @@ impl Eso {
         Ok(Eso {
             gains,
             inertia_kg_m2: Vector3::from(j),
-            torque_limit_nm: Vector3::from(config.vehicle.torque_limit_nm),
+            // The bound in force: the plant applies no more (a scaled bound included).
+            torque_limit_nm: Vector3::from(config.torque_limit_nm()),
             x: [Vector3::zeros(); 3],
             measurements: 0,
         })

@@ -7,14 +7,22 @@ use nalgebra::Vector3;
 #[derive(Debug, Clone)]
 pub struct Disturbance {
     config: DisturbanceConfig,
+    scale: f64,
 }
 
 impl Disturbance {
     /// The disturbance of a configuration.
     #[must_use]
     pub fn new(config: &DisturbanceConfig) -> Disturbance {
+        Disturbance::scaled(config, 1.0)
+    }
+
+    /// The disturbance of a configuration times `scale` (`robustness.disturbance_scale`).
+    #[must_use]
+    pub fn scaled(config: &DisturbanceConfig, scale: f64) -> Disturbance {
         Disturbance {
             config: config.clone(),
+            scale,
         }
     }
 
@@ -48,10 +56,10 @@ impl Disturbance {
         })
     }
 
-    /// Γ_d(t), N·m.
+    /// Γ_d(t), N·m: (slow + pulse) times the scale (× 1 is exact: the paper's bits).
     #[must_use]
     pub fn torque_nm(&self, t_s: f64) -> Vector3<f64> {
-        self.slow_nm(t_s) + self.pulse_nm(t_s)
+        (self.slow_nm(t_s) + self.pulse_nm(t_s)) * self.scale
     }
 }
 

@@ -4,6 +4,10 @@
 //! One [`Plant::step`] advances one control period h with the torque held (zero-order hold),
 //! by classical RK4 with the disturbance evaluated at the stage times, then renormalises q.
 //!
+//! The plant is the true vehicle of the run: it integrates the true inertia J_true, clips at
+//! the actuator bound in force and applies the scaled disturbance (`[robustness]`), and its
+//! `State` carries what the [`sensor`] measures beside the truth (docs/robustness.md).
+//!
 //! ```
 //! use adrc_common::config::Config;
 //! use adrc_plant::Plant;
@@ -21,6 +25,7 @@ pub mod disturbance;
 pub mod process;
 pub mod protocol;
 pub mod schedule;
+pub mod sensor;
 
 use adrc_common::attitude::{quat_from_array, quat_to_array, quaternion_rate, Quat};
 use adrc_common::config::{Config, ConfigError};
@@ -29,10 +34,13 @@ use adrc_common::sample::{Header, State};
 use nalgebra::Vector3;
 
 pub use disturbance::Disturbance;
+pub use sensor::Sensor;
 
-/// The simulated vehicle: attitude q, body rate ω and the time of tick k.
+/// The simulated vehicle: attitude q, body rate ω and the time of tick k, and what its sensor
+/// measures of them.
 #[derive(Debug, Clone)]
 pub struct Plant {
+    /// J_true of (8), kg·m².
     inertia_kg_m2: Vector3<f64>,
     torque_limit_nm: Vector3<f64>,
     disturbance: Disturbance,
@@ -44,6 +52,10 @@ pub struct Plant {
     omega_rad_s: Vector3<f64>,
     applied_torque_nm: Vector3<f64>,
     step_flags: u32,
+    sensor: Sensor,
+    /// The sensor's measurement of the current tick: drawn once, when the tick begins, so
+    /// that [`Plant::state`] may be called any number of times.
+    measured: sensor::Measurement,
 }
 
 /// (q̇, ω̇) of eq. (8).
@@ -54,15 +66,21 @@ struct Derivative {
 }
 
 impl Plant {
-    /// A plant at tick 0 in the scenario's initial state (q(0) normalised).
+    /// A plant at tick 0 in the scenario's initial state (q(0) normalised), with the true
+    /// inertia, actuator bound and disturbance of `config.robustness`.
     pub fn new(config: &Config) -> Result<Plant, ConfigError> {
         config.validate()?;
         let q0 = quat_from_array(config.scenario.q0).normalize();
         let omega0 = Vector3::from(config.scenario.omega0_rad_s);
+        let mut sensor = Sensor::new(&config.robustness);
+        let measured = sensor.measure(&q0, &omega0);
         Ok(Plant {
-            inertia_kg_m2: Vector3::from(config.vehicle.inertia_kg_m2),
-            torque_limit_nm: Vector3::from(config.vehicle.torque_limit_nm),
-            disturbance: Disturbance::new(&config.disturbance),
+            inertia_kg_m2: Vector3::from(config.true_inertia_kg_m2()),
+            torque_limit_nm: Vector3::from(config.torque_limit_nm()),
+            disturbance: Disturbance::scaled(
+                &config.disturbance,
+                config.robustness.disturbance_scale,
+            ),
             period_s: config.scenario.period_s,
             q0,
             omega0_rad_s: omega0,
@@ -71,16 +89,20 @@ impl Plant {
             omega_rad_s: omega0,
             applied_torque_nm: Vector3::zeros(),
             step_flags: 0,
+            sensor,
+            measured,
         })
     }
 
-    /// Back to tick 0 and the initial state.
+    /// Back to tick 0 and the initial state (the sensor draws the same noise again).
     pub fn reset(&mut self) {
         self.tick = 0;
         self.q = self.q0;
         self.omega_rad_s = self.omega0_rad_s;
         self.applied_torque_nm = Vector3::zeros();
         self.step_flags = 0;
+        self.sensor.reset();
+        self.measured = self.sensor.measure(&self.q0, &self.omega0_rad_s);
     }
 
     /// The current tick k.
@@ -101,7 +123,8 @@ impl Plant {
         &self.disturbance
     }
 
-    /// `State(k)` of the current tick; `epoch`, `publish_ns` and timing are the shell's to set.
+    /// `State(k)` of the current tick: the measured q and ω, and the true ones at the end;
+    /// `epoch`, `publish_ns` and timing are the shell's to set.
     #[must_use]
     pub fn state(&self) -> State {
         let t = self.time_s();
@@ -112,10 +135,12 @@ impl Plant {
                 ..Header::default()
             },
             t_s: t,
-            q: quat_to_array(&self.q),
-            omega_rad_s: self.omega_rad_s.into(),
+            q: quat_to_array(&self.measured.q),
+            omega_rad_s: self.measured.omega_rad_s.into(),
             applied_torque_nm: self.applied_torque_nm.into(),
             disturbance_nm: self.disturbance.torque_nm(t).into(),
+            true_q: quat_to_array(&self.q),
+            true_omega_rad_s: self.omega_rad_s.into(),
             ..State::default()
         }
     }
@@ -178,6 +203,7 @@ impl Plant {
         self.applied_torque_nm = torque;
         self.tick += 1;
         self.step_flags = extra_flags | if clipped { flags::ACTUATOR_CLIPPED } else { 0 };
+        self.measured = self.sensor.measure(&self.q, &self.omega_rad_s);
         torque
     }
 
@@ -287,6 +313,98 @@ mod tests {
         let (a, b, c) = (run(0.01), run(0.005), run(0.0025));
         let ratio = (a - c).norm() / (b - c).norm();
         assert!(ratio > 10.0, "ratio {ratio}");
+    }
+
+    #[test]
+    fn the_plant_integrates_the_true_inertia_and_clips_at_the_scaled_bound() {
+        let mut c = quiet_config();
+        c.robustness.inertia_error = [0.0, 0.1, 0.0];
+        c.robustness.actuator_bound_scale = 0.5;
+        let mut p = Plant::new(&c).unwrap();
+        let tau = Vector3::new(0.0, 1e-3, 0.0);
+        for _ in 0..100 {
+            p.step(&tau);
+        }
+        // ω₂ = τ/J_true,2 · t with J_true,2 = 1.1·J₂.
+        let expected = 1e-3 / (1.10e-5 * 1.1) * 0.1;
+        let w = p.state().true_omega_rad_s[1];
+        assert!((w - expected).abs() < 1e-9 * expected, "{w} vs {expected}");
+        let applied = p.step(&Vector3::new(1.0, 0.0, -1.0));
+        assert_eq!(applied, Vector3::new(4.8e-3, 0.0, -2.45e-3));
+    }
+
+    #[test]
+    fn the_disturbance_is_scaled() {
+        let mut c = Config::default();
+        c.robustness.disturbance_scale = 2.0;
+        let p = Plant::new(&c).unwrap();
+        let nominal = Plant::new(&Config::default()).unwrap();
+        for t in [0.0, 2.6, 5.1] {
+            let (a, b) = (
+                p.disturbance().torque_nm(t),
+                nominal.disturbance().torque_nm(t),
+            );
+            assert_eq!(a, b * 2.0);
+        }
+    }
+
+    #[test]
+    fn the_state_carries_the_delayed_biased_measurement_and_the_truth() {
+        let mut c = quiet_config();
+        c.robustness.measurement_delay_ticks = 3;
+        c.robustness.gyro_bias_rad_s = [0.01, 0.0, 0.0];
+        let mut p = Plant::new(&c).unwrap();
+        let mut states = Vec::new();
+        for _ in 0..10 {
+            let s = p.state();
+            assert_eq!(s, p.state(), "reading the state draws nothing");
+            states.push(s);
+            p.step(&Vector3::new(1e-4, 2e-4, -1e-4));
+        }
+        for (k, s) in states.iter().enumerate() {
+            let then = &states[k.saturating_sub(3)];
+            assert_eq!(s.q, then.true_q, "tick {k}");
+            assert_eq!(
+                s.omega_rad_s[0],
+                then.true_omega_rad_s[0] + 0.01,
+                "tick {k}"
+            );
+            assert_eq!(s.omega_rad_s[1..], then.true_omega_rad_s[1..], "tick {k}");
+        }
+        assert_ne!(states[9].q, states[9].true_q);
+    }
+
+    #[test]
+    fn with_the_defaults_the_measurement_is_the_truth_bit_for_bit() {
+        let mut p = Plant::new(&Config::default()).unwrap();
+        for _ in 0..50 {
+            let s = p.state();
+            assert_eq!(s.q, s.true_q);
+            assert_eq!(s.omega_rad_s, s.true_omega_rad_s);
+            p.step(&Vector3::new(1e-3, -1e-3, 1e-3));
+        }
+    }
+
+    #[test]
+    fn a_noisy_plant_repeats_its_noise_after_reset_and_in_a_new_plant() {
+        let mut c = Config::default();
+        c.robustness.gyro_noise_rad_s = 0.05;
+        c.robustness.noise_seed = 42;
+        let run = |p: &mut Plant| {
+            (0..20)
+                .map(|_| {
+                    let s = p.state();
+                    p.step(&Vector3::new(1e-3, 0.0, 0.0));
+                    s
+                })
+                .collect::<Vec<_>>()
+        };
+        let mut p = Plant::new(&c).unwrap();
+        let first = run(&mut p);
+        p.reset();
+        assert_eq!(run(&mut p), first);
+        assert_eq!(run(&mut Plant::new(&c).unwrap()), first);
+        assert!(first.iter().all(|s| s.omega_rad_s != s.true_omega_rad_s));
     }
 
     #[test]

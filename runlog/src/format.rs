@@ -185,6 +185,8 @@ assert_no_padding!(State {
     disturbance_nm,
     prev_loop_latency_ns,
     tick_lateness_ns,
+    true_q,
+    true_omega_rad_s,
 });
 assert_no_padding!(Torque {
     header,

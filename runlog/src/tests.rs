@@ -69,6 +69,8 @@ fn state(tick: u64) -> State {
         disturbance_nm: [f64::NAN, 1.0, awkward(tick, 1)],
         prev_loop_latency_ns: tick * 3,
         tick_lateness_ns: u64::MAX,
+        true_q: [awkward(tick, 8), -0.0, f64::INFINITY, awkward(tick, 2)],
+        true_omega_rad_s: [awkward(tick, 9), awkward(tick, 10), f64::NAN],
     }
 }
 
@@ -206,13 +208,13 @@ fn offsets(records: &[Record]) -> Vec<usize> {
 #[test]
 fn layout_is_as_documented() {
     assert_eq!(CONFIG_OFFSET, 232);
-    assert_eq!(Kind::State.record_bytes(), 16 + 160);
+    assert_eq!(Kind::State.record_bytes(), 16 + 216);
     assert_eq!(Kind::Torque.record_bytes(), 16 + 232);
     assert_eq!(Kind::Estimate.record_bytes(), 16 + 112);
     // The last field of each sample ends at its size: no trailing padding (the const
     // assertions in `format` cover every field).
     assert_eq!(offset_of!(Torque, reserved) + 4, size_of::<Torque>());
-    assert_eq!(offset_of!(State, tick_lateness_ns) + 8, size_of::<State>());
+    assert_eq!(offset_of!(State, true_omega_rad_s) + 24, size_of::<State>());
     assert_eq!(offset_of!(Estimate, compute_ns) + 8, size_of::<Estimate>());
     for at in offsets(&records(3)) {
         assert!(at.is_multiple_of(8), "record at {at} not 8-byte aligned");

@@ -539,18 +539,18 @@ fn process_args(binary: &str, config: &Path, prefix: &str, out: &Path) -> Vec<Os
     v
 }
 
-/// The injector holds `<prefix>/state` with `adrc_loop::State.v2`; the real controller, plant
+/// The injector holds `<prefix>/state` with `adrc_loop::State.v3`; the real controller, plant
 /// and monitor must each refuse to connect: exit 2, naming the service and "another sample
 /// layout".
 #[test]
 fn a_sample_layout_of_another_version_is_refused_at_connect() {
     let _serial = machine_serial();
-    let mut run = Run::new("layout-v2");
+    let mut run = Run::new("other-layout");
     let config = run.write_config("config.toml", &scenario(1.0, Mode::Realtime));
     let args: Vec<OsString> = vec![
         "--prefix".into(),
         run.prefix.clone().into(),
-        "--layout-v2".into(),
+        "--other-layout".into(),
         "--config".into(),
         config.clone().into(),
     ];

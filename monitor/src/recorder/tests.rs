@@ -20,6 +20,7 @@ pub(crate) fn state(epoch: u64, k: u64) -> State {
         header: header(epoch, k, k * 1_000_000),
         t_s: k as f64 * 1e-3,
         q: [1.0, 0.0, 0.0, 0.0],
+        true_q: [1.0, 0.0, 0.0, 0.0],
         prev_loop_latency_ns: if k > 0 { 10_000 + k - 1 } else { 0 },
         tick_lateness_ns: 500,
         ..State::default()

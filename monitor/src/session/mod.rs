@@ -51,7 +51,7 @@ use decide::{
 use resume::PendingGap;
 
 /// The most of the run log's preallocation faulted in before the recording (a paper run needs
-/// 5.7 MB; a longer one faults in the rest as it goes).
+/// 6.2 MB; a longer one faults in the rest as it goes).
 const PREFAULT_BYTES: u64 = 256 << 20;
 /// How often the run log is written to the disk (`fdatasync`, off the hot path).
 const SYNC_INTERVAL: Duration = Duration::from_secs(1);

@@ -54,8 +54,8 @@
 //! once `--count` samples are out and reported; 2 with a message when the run has no State
 //! within `--timeout-s`, does not come to rest, or ends first.
 //!
-//! `--layout-v2` instead creates (or opens) `<prefix>/state` with a sample type of the same
-//! service name but another layout (`adrc_loop::State.v2`, larger), prints
+//! `--other-layout` instead creates (or opens) `<prefix>/state` with a sample type of the same
+//! service name but another layout (`adrc_loop::State.v3`, larger), prints
 //! `adrc-inject: holding …` and holds it until SIGINT/SIGTERM or `--hold-s`: a real binary
 //! started on that prefix must refuse to connect.
 
@@ -112,11 +112,11 @@ fn run(args: &Args) -> Result<()> {
         None => Config::default(),
     };
     let node = LoopNode::new(&args.prefix, Role::Injector, &config)?;
-    if args.layout_v2 {
-        return hold_v2(&node, args);
+    if args.other_layout {
+        return hold_other(&node, args);
     }
     let Some(kind) = args.kind else {
-        bail!("--kind is required (unless --layout-v2)");
+        bail!("--kind is required (unless --other-layout)");
     };
     if args.count == 0 {
         bail!("--count must be at least 1");
@@ -185,6 +185,8 @@ impl Sample for State {
             .chain(self.omega_rad_s.iter_mut())
             .chain(self.applied_torque_nm.iter_mut())
             .chain(self.disturbance_nm.iter_mut())
+            .chain(self.true_q.iter_mut())
+            .chain(self.true_omega_rad_s.iter_mut())
             .collect()
     }
     fn newest(watch: &Watch) -> Option<Self> {
@@ -750,31 +752,31 @@ fn inject<T: Sample>(
 /// A `State` of another layout version: same service name, another type name and size.
 #[derive(Debug, Default, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("adrc_loop::State.v2")]
-struct StateV2 {
+#[type_name("adrc_loop::State.v3")]
+struct StateV3 {
     header: Header,
     t_s: f64,
     q: [f64; 4],
     omega_rad_s: [f64; 3],
     applied_torque_nm: [f64; 3],
     disturbance_nm: [f64; 3],
-    /// What made it a new version: a field v1 does not have.
+    /// What made it another version: a field the real layout does not have.
     thrust_n: f64,
     prev_loop_latency_ns: u64,
     tick_lateness_ns: u64,
 }
 
-fn hold_v2(node: &LoopNode, args: &Args) -> Result<()> {
+fn hold_other(node: &LoopNode, args: &Args) -> Result<()> {
     if args.stream != StreamArg::State {
-        bail!("--layout-v2 is implemented for --stream state only");
+        bail!("--other-layout is implemented for --stream state only");
     }
     let service = format!("{}/state", args.prefix);
     let _out = node
-        .outbox::<StateV2>(Stream::State, false)
-        .with_context(|| format!("creating {service} with layout adrc_loop::State.v2"))?;
+        .outbox::<StateV3>(Stream::State, false)
+        .with_context(|| format!("creating {service} with layout adrc_loop::State.v3"))?;
     println!(
-        "adrc-inject: holding {service} with layout adrc_loop::State.v2 ({} bytes)",
-        std::mem::size_of::<StateV2>()
+        "adrc-inject: holding {service} with layout adrc_loop::State.v3 ({} bytes)",
+        std::mem::size_of::<StateV3>()
     );
     std::io::stdout().flush()?;
     let until = args
@@ -872,7 +874,7 @@ impl KindArg {
 }
 
 /// Test tool: publishes malformed samples (NaN/Inf, out of order, wrong epoch, duplicate) on a
-/// running loop's stream, or holds a stream with another sample layout (--layout-v2).
+/// running loop's stream, or holds a stream with another sample layout (--other-layout).
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
@@ -882,7 +884,7 @@ struct Args {
     /// The stream to publish on.
     #[arg(long, value_enum, default_value = "state")]
     stream: StreamArg,
-    /// What is wrong with the samples (required unless --layout-v2).
+    /// What is wrong with the samples (required unless --other-layout).
     #[arg(long, value_enum)]
     kind: Option<KindArg>,
     /// How many samples to publish.
@@ -908,8 +910,8 @@ struct Args {
     config: Option<PathBuf>,
     /// Create/open `<prefix>/state` with a sample type of another layout version and hold it.
     #[arg(long)]
-    layout_v2: bool,
-    /// With --layout-v2: release the service after this many seconds (default: until SIGTERM).
+    other_layout: bool,
+    /// With --other-layout: release the service after this many seconds (default: until SIGTERM).
     #[arg(long)]
     hold_s: Option<f64>,
 }
