@@ -22,6 +22,8 @@
 //!   `compare_fig6_torque.png` (left column `adrc`, right column
 //!   `quaternion-pd`) and the ISE bar charts `fig7_ise_beta.png` and
 //!   `fig8_ise_omega_e.png`.
+//! * [`render_sweep_chart`] draws one index of the robustness sweep (`sim sweep`) against a
+//!   varied parameter, both laws on one chart.
 //!
 //! ```
 //! use adrc_figures::{Run, RunInfo, Sample};
@@ -67,6 +69,7 @@ mod figures;
 mod plot;
 mod run;
 mod summary;
+mod sweep;
 mod text;
 
 pub use error::FigureError;
@@ -76,3 +79,4 @@ pub use figures::{
 };
 pub use run::{Run, RunInfo, Sample};
 pub use summary::{parse_summary, read_summary, SUMMARY_FILE};
+pub use sweep::{render_sweep_chart, SweepChart, SweepSeries, SIZE_SWEEP};

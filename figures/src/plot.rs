@@ -12,7 +12,7 @@ use plotters::prelude::*;
 use crate::text::{draw_label, label_width, Label, FAMILY};
 use crate::FigureError;
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+pub(crate) type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
 // ----- palette (matplotlib "tab10", readable on white) ---------------------
 
@@ -34,8 +34,8 @@ pub(crate) const AXIS_COLORS: [RGBColor; 3] = [C_BLUE, C_ORANGE, C_GREEN];
 
 // ----- sizes (pixels) -------------------------------------------------------
 
-const FIG_TITLE_SIZE: f64 = 30.0;
-const FIG_TITLE_BAND: i32 = 56;
+pub(crate) const FIG_TITLE_SIZE: f64 = 30.0;
+pub(crate) const FIG_TITLE_BAND: i32 = 56;
 const HEADING_SIZE: f64 = 25.0;
 const HEADING_BAND: i32 = 44;
 const PANEL_TITLE_SIZE: f64 = 22.0;
@@ -44,8 +44,8 @@ const LEGEND_SIZE: f64 = 20.0;
 const LEGEND_ROW: i32 = 28;
 const LEGEND_SAMPLE: i32 = 38;
 const LEGEND_GAP: i32 = 30;
-const TICK_SIZE: f64 = 18.0;
-const DESC_SIZE: f64 = 20.0;
+pub(crate) const TICK_SIZE: f64 = 18.0;
+pub(crate) const DESC_SIZE: f64 = 20.0;
 const MARGIN_LEFT: i32 = 12;
 const MARGIN_RIGHT: i32 = 28;
 const Y_LABEL_AREA: i32 = 96;
@@ -53,7 +53,7 @@ const X_LABEL_AREA: i32 = 62;
 
 /// Turns any plotting-library error into a [`FigureError::Plot`] naming
 /// the PNG being produced.
-trait OrPlot<T> {
+pub(crate) trait OrPlot<T> {
     fn or_plot(self, path: &Path) -> Result<T, FigureError>;
 }
 
@@ -69,10 +69,10 @@ impl<T, E: Display> OrPlot<T> for Result<T, E> {
 /// A linear f64 axis with explicitly chosen tick positions (plotters'
 /// `WithKeyPoints` combinator loses the label formatter for f64).
 #[derive(Clone)]
-struct Axis {
-    lo: f64,
-    hi: f64,
-    keys: Vec<f64>,
+pub(crate) struct Axis {
+    pub lo: f64,
+    pub hi: f64,
+    pub keys: Vec<f64>,
 }
 
 impl Ranged for Axis {
@@ -169,15 +169,15 @@ pub(crate) struct Column<'a> {
 
 /// How a legend entry is drawn.
 #[derive(Clone, Copy)]
-enum Mark {
+pub(crate) enum Mark {
     Line { dashed: bool, width: u32 },
     Swatch,
 }
 
-struct LegendEntry {
-    label: String,
-    color: RGBColor,
-    mark: Mark,
+pub(crate) struct LegendEntry {
+    pub label: String,
+    pub color: RGBColor,
+    pub mark: Mark,
 }
 
 /// One bar group (a category on the x axis).
@@ -202,13 +202,13 @@ pub(crate) struct BarChart {
 
 // ----- figure frames ---------------------------------------------------------
 
-fn new_root<'a>(path: &'a Path, size: (u32, u32)) -> Result<Area<'a>, FigureError> {
+pub(crate) fn new_root<'a>(path: &'a Path, size: (u32, u32)) -> Result<Area<'a>, FigureError> {
     let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE).or_plot(path)?;
     Ok(root)
 }
 
-fn draw_centered(area: &Area, text: &str, y: i32, label: Label) -> Result<(), String> {
+pub(crate) fn draw_centered(area: &Area, text: &str, y: i32, label: Label) -> Result<(), String> {
     let (w, _) = area.dim_in_pixel();
     let tw = label_width(text, label).map_err(|e| e.to_string())?;
     let x = ((w as i32 - tw) / 2).max(4);
@@ -287,7 +287,7 @@ fn layout_legend(
 
 /// Draws the panel title and the legend rows into the top of `area` and
 /// returns the remaining area below them.
-fn header<'a>(
+pub(crate) fn header<'a>(
     area: &Area<'a>,
     title: &str,
     entries: &[LegendEntry],
@@ -349,7 +349,7 @@ fn header<'a>(
 // ----- axis helpers ------------------------------------------------------------
 
 /// Min and max of the finite values, if any.
-fn finite_min_max<'a>(values: impl IntoIterator<Item = &'a f64>) -> Option<(f64, f64)> {
+pub(crate) fn finite_min_max<'a>(values: impl IntoIterator<Item = &'a f64>) -> Option<(f64, f64)> {
     values
         .into_iter()
         .copied()
@@ -361,7 +361,7 @@ fn finite_min_max<'a>(values: impl IntoIterator<Item = &'a f64>) -> Option<(f64,
 }
 
 /// A finite, non-empty range around `mm`, padded by `pad` of its span.
-fn padded(mm: Option<(f64, f64)>, pad: f64) -> (f64, f64) {
+pub(crate) fn padded(mm: Option<(f64, f64)>, pad: f64) -> (f64, f64) {
     let (lo, hi) = mm.unwrap_or((-1.0, 1.0));
     let span = hi - lo;
     let (lo, hi) = if span.is_finite() && span > 1e-12 * lo.abs().max(hi.abs()) && span > 0.0 {
@@ -378,7 +378,7 @@ fn padded(mm: Option<(f64, f64)>, pad: f64) -> (f64, f64) {
 }
 
 /// "Nice" tick step (1, 2 or 5 × 10ᵏ) giving at most about `max_ticks`.
-fn nice_step(lo: f64, hi: f64, max_ticks: usize) -> f64 {
+pub(crate) fn nice_step(lo: f64, hi: f64, max_ticks: usize) -> f64 {
     let raw = (hi - lo) / max_ticks.max(1) as f64;
     if !(raw.is_finite() && raw > 0.0) {
         return 1.0;
@@ -392,7 +392,7 @@ fn nice_step(lo: f64, hi: f64, max_ticks: usize) -> f64 {
 }
 
 /// Tick positions (multiples of `step`) inside `[lo, hi]`.
-fn ticks(lo: f64, hi: f64, step: f64) -> Vec<f64> {
+pub(crate) fn ticks(lo: f64, hi: f64, step: f64) -> Vec<f64> {
     let first = (lo / step - 1e-9).ceil() as i64;
     let last = (hi / step + 1e-9).floor() as i64;
     if last < first || last - first > 1000 {
@@ -403,13 +403,13 @@ fn ticks(lo: f64, hi: f64, step: f64) -> Vec<f64> {
 
 /// How to print tick values for a given step.
 #[derive(Clone, Copy)]
-enum TickFmt {
+pub(crate) enum TickFmt {
     Fixed(usize),
     Sci,
 }
 
 impl TickFmt {
-    fn for_axis(step: f64, lo: f64, hi: f64) -> Self {
+    pub(crate) fn for_axis(step: f64, lo: f64, hi: f64) -> Self {
         let decimals = (-(step.log10() + 1e-9).floor()).max(0.0);
         let big = lo.abs().max(hi.abs());
         if decimals > 6.0 || big >= 1e6 {
@@ -419,7 +419,7 @@ impl TickFmt {
         }
     }
 
-    fn format(self, v: f64, step: f64) -> String {
+    pub(crate) fn format(self, v: f64, step: f64) -> String {
         let v = if v.abs() < step * 1e-6 { 0.0 } else { v };
         match self {
             TickFmt::Fixed(d) => format!("{v:.d$}"),
@@ -490,7 +490,7 @@ fn decimate(points: Vec<(f64, f64)>, x_lo: f64, x_hi: f64, buckets: usize) -> Ve
 
 /// The chart of a panel's plotting area: the margins and label areas every panel shares, so
 /// that stacked panels line up.
-fn panel_chart<'a, 'b>(body: &'a Area<'b>) -> ChartBuilder<'a, 'b, BitMapBackend<'b>> {
+pub(crate) fn panel_chart<'a, 'b>(body: &'a Area<'b>) -> ChartBuilder<'a, 'b, BitMapBackend<'b>> {
     let mut b = ChartBuilder::on(body);
     b.margin_left(MARGIN_LEFT)
         .margin_right(MARGIN_RIGHT)
@@ -678,7 +678,7 @@ fn polyline(
 const MAX_DASHED_SEGMENT_PX: f64 = 10_000.0;
 
 /// Superscript digits and minus sign for exponents.
-fn superscript(n: i64) -> String {
+pub(crate) fn superscript(n: i64) -> String {
     const DIGITS: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
     let mut s: String = n
         .unsigned_abs()
