@@ -7,6 +7,8 @@
 //! every sample to a sink in the order the monitor of the process set would receive them;
 //! [`simulate`] joins them into the records and the summary, [`write_run_log`] appends them to a run log (`run.log`), from
 //! which `adrc-log`'s export writes the run directory's files as it does for the monitor.
+//! [`sweep`] runs named variations of a configuration (model error, sensor, actuators,
+//! observer) with both laws and tabulates how robust the loop is (docs/robustness.md).
 //!
 //! ```
 //! use adrc_common::config::{Config, Law};
@@ -17,6 +19,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod sweep;
 pub mod tick;
 
 use std::path::{Path, PathBuf};

@@ -4,7 +4,10 @@
 //! and `config.toml`, then exports the log (`adrc_log::export`, as the monitor's runs are
 //! exported) into `ticks.csv`, `summary.json` and the figures; `sim --law both` runs both laws
 //! and draws the paper's comparison figures; `sim compare ADRC_DIR PD_DIR --out DIR` draws them
-//! from two existing runs, read with `adrc_log`'s `ticks.csv` reader.
+//! from two existing runs, read with `adrc_log`'s `ticks.csv` reader; `sim sweep --sweep
+//! config/sweep.toml` runs the robustness sweep (docs/robustness.md).
+
+mod sweep_cli;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -35,6 +38,7 @@ fn run(args: Args) -> Result<()> {
             let out = out.unwrap_or_else(|| adrc.parent().unwrap_or(Path::new(".")).to_path_buf());
             return compare(&adrc, &pd, &out);
         }
+        Some(Command::Sweep(sweep)) => return sweep_cli::sweep(sweep),
         Some(Command::Figures { run }) => {
             let loaded = load_run(&run)?;
             for f in adrc_figures::render_run(&loaded, &run)? {
@@ -221,4 +225,8 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
+    /// Runs a robustness sweep: named variations of the configuration (model error, gyro,
+    /// delay, actuators, observer), each with both laws, in parallel; writes sweep.csv,
+    /// sweep.md and one figure per parameter (docs/robustness.md).
+    Sweep(sweep_cli::SweepArgs),
 }
