@@ -114,16 +114,16 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         eprintln!();
     }
     let wall = started.elapsed();
-    let name = |p: &Option<PathBuf>, default: &str| {
-        p.as_ref()
-            .map_or_else(|| default.to_string(), |p| p.display().to_string())
-    };
+    let base_name = args.config.as_ref().map_or_else(
+        || "the paper scenario".to_string(),
+        |p| format!("`{}`", p.display()),
+    );
     let files = write_outputs(
         &out,
         &sweep,
         &rows,
         &args.sweep.display().to_string(),
-        &name(&args.config, "(the paper scenario)"),
+        &base_name,
         !args.no_figures,
     )?;
     println!(

@@ -47,7 +47,8 @@ pub enum OutputError {
 }
 
 /// Writes `sweep.csv`, `sweep.md` and (unless `figures` is false) the figures into `dir`;
-/// returns the files written. `sweep_file` and `config_file` are how `sweep.md` names them.
+/// returns the files written. `sweep_file` and `config_file` are how `sweep.md` names the
+/// sweep file and the base configuration.
 ///
 /// # Errors
 /// [`OutputError`].

@@ -112,7 +112,8 @@ pub fn table(rows: &[Row]) -> String {
     s
 }
 
-/// `sweep.md`: what was run, the definitions in one paragraph each, the table.
+/// `sweep.md`: what was run (`config_file`: how to name the base configuration), the
+/// definitions in one paragraph, the table.
 #[must_use]
 pub fn markdown(sweep: &Sweep, sweep_file: &str, config_file: &str, rows: &[Row]) -> String {
     let mode = match sweep.mode {
@@ -121,7 +122,7 @@ pub fn markdown(sweep: &Sweep, sweep_file: &str, config_file: &str, rows: &[Row]
     };
     let laws: Vec<&str> = sweep.laws.iter().map(|l| law_label(*l)).collect();
     let mut s = format!(
-        "# Robustness sweep\n\n`sim sweep --config {config_file} --sweep {sweep_file}`: {} cases \
+        "# Robustness sweep\n\n`sim sweep --sweep {sweep_file}` over {config_file}: {} cases \
          ({mode}), each with {}; {} runs. Definitions: docs/robustness.md.\n\n",
         sweep.cases.len(),
         laws.join(" and "),
