@@ -12,7 +12,7 @@ use clap::{Args, ValueEnum};
 
 /// Where each case of the sweep runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ViaArg {
+pub(crate) enum ViaArg {
     /// In this process, one simulation per worker thread.
     InProcess,
     /// Each case through the process set in lockstep (adrc-launch), on its own prefix.
@@ -21,7 +21,7 @@ pub enum ViaArg {
 
 /// The options of `sim sweep`.
 #[derive(Debug, Args)]
-pub struct SweepArgs {
+pub(crate) struct SweepArgs {
     /// The base configuration every case starts from (default: the paper scenario).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
@@ -42,8 +42,8 @@ pub struct SweepArgs {
     /// executable's directory).
     #[arg(long, value_name = "DIR")]
     bin_dir: Option<PathBuf>,
-    /// With --via processes: run c<case>-<law> uses the iceoryx2 prefix P-c<case>-<law>
-    /// (default: sweep-<pid>).
+    /// With --via processes: the run of case N with law L (adrc or pd) uses the iceoryx2
+    /// prefix P-cN-L (default P: sweep-PID).
     #[arg(long, value_name = "P")]
     prefix: Option<String>,
     /// With --via processes: keep each run's directory under DIR/processes.
@@ -55,7 +55,7 @@ pub struct SweepArgs {
 }
 
 /// Runs the sweep and writes its files.
-pub fn sweep(args: SweepArgs) -> Result<()> {
+pub(crate) fn sweep(args: SweepArgs) -> Result<()> {
     let base = match &args.config {
         Some(path) => Config::load(path)?,
         None => Config::default(),
