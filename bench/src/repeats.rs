@@ -133,6 +133,14 @@ pub fn end_to_end(e: &Entry) -> Option<LatencyNs> {
         .and_then(|v| serde_json::from_value(v.clone()).ok())
 }
 
+/// A run's tick lateness (from the monitor's `timing_ns.tick_lateness`, in `extra`).
+#[must_use]
+pub fn tick_lateness(e: &Entry) -> Option<LatencyNs> {
+    e.extra
+        .get("tick_lateness_ns")
+        .and_then(|v| serde_json::from_value(v.clone()).ok())
+}
+
 /// Element-wise medians of percentiles (order-preserving: each run's are ordered, so are the
 /// medians).
 fn median_latency(all: &[LatencyNs]) -> Option<LatencyNs> {
@@ -140,7 +148,10 @@ fn median_latency(all: &[LatencyNs]) -> Option<LatencyNs> {
         return None;
     }
     let m = |f: fn(&LatencyNs) -> u64| median_u64(&all.iter().map(f).collect::<Vec<_>>());
+    let means: Vec<f64> = all.iter().map(|l| l.mean).collect();
     Some(LatencyNs {
+        min: m(|l| l.min),
+        mean: Stat::of(&means).map_or(0.0, |s| s.median),
         p50: m(|l| l.p50),
         p99: m(|l| l.p99),
         p999: m(|l| l.p999),
@@ -183,6 +194,7 @@ pub fn aggregate(name: &str, runs: Vec<Entry>) -> Entry {
     e.name = name.to_string();
     let lat: Vec<LatencyNs> = runs.iter().filter_map(|r| r.latency_ns).collect();
     let e2e: Vec<LatencyNs> = runs.iter().filter_map(end_to_end).collect();
+    let late: Vec<LatencyNs> = runs.iter().filter_map(tick_lateness).collect();
     e.latency_ns = median_latency(&lat);
     let f = |g: fn(&Entry) -> f64| Stat::of(&runs.iter().map(g).collect::<Vec<_>>());
     e.duration_s = f(|r| r.duration_s).map_or(0.0, |s| s.median);
@@ -246,6 +258,12 @@ pub fn aggregate(name: &str, runs: Vec<Entry>) -> Entry {
             serde_json::json!({ "latency": median_latency(&e2e) }),
         );
     }
+    if !late.is_empty() {
+        e.extra.insert(
+            "tick_lateness_ns".into(),
+            serde_json::json!(median_latency(&late)),
+        );
+    }
     e.spread = Some(Spread {
         repeats: runs.len(),
         latency_ns: spread_of(&lat),
@@ -292,6 +310,8 @@ mod tests {
     fn run(p999: u64, misses: u64, rate: f64, cpu: f64) -> Entry {
         let mut e = Entry::new("x", "g", "iceoryx2", "realtime");
         e.latency_ns = Some(LatencyNs {
+            min: p999 / 20,
+            mean: (p999 / 8) as f64,
             p50: p999 / 10,
             p99: p999 / 2,
             p999,

@@ -8,7 +8,7 @@ use adrc_monitor::summary::LatencyNs;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::repeats::{end_to_end, FloorRatios, Spread, Stat};
+use crate::repeats::{end_to_end, tick_lateness, FloorRatios, Spread, Stat};
 
 /// `bench.json`.
 pub const JSON_FILE: &str = "bench.json";
@@ -138,7 +138,9 @@ impl Entry {
             .latency_ns
             .map_or("no latency samples".to_string(), |l| {
                 format!(
-                    "p50={} p99={} p99.9={} p99.99={} max={}",
+                    "min={} mean={} p50={} p99={} p99.9={} p99.99={} max={}",
+                    us(l.min),
+                    us(l.mean.round() as u64),
                     us(l.p50),
                     us(l.p99),
                     us(l.p999),
@@ -240,14 +242,16 @@ fn lat_cells(e: &Entry) -> String {
     let e2e_spread = |k: &str| e.spread.as_ref().and_then(|s| s.end_to_end_ns.get(k));
     let lat = match e.latency_ns {
         Some(l) => format!(
-            "{} | {} | {} | {} | {}",
+            "{} | {} | {} | {} | {} | {} | {}",
+            cell_us(l.min),
+            cell_us(l.mean.round() as u64),
             cell_us(l.p50),
             cell_us(l.p99),
             cell_spread(l.p999, spread("p999")),
             cell_spread(l.p9999, spread("p9999")),
             cell_us(l.max)
         ),
-        None => "- | - | - | - | -".to_string(),
+        None => "- | - | - | - | - | - | -".to_string(),
     };
     let e2e = match end_to_end(e) {
         Some(l) => format!(
@@ -257,7 +261,16 @@ fn lat_cells(e: &Entry) -> String {
         ),
         None => "- | -".to_string(),
     };
-    format!("{lat} | {e2e}")
+    // cyclictest's min / avg / max of how late the plant woke.
+    let late = tick_lateness(e).map_or("-".to_string(), |l| {
+        format!(
+            "{} / {} / {}",
+            cell_us(l.min),
+            cell_us(l.mean.round() as u64),
+            cell_us(l.max)
+        )
+    });
+    format!("{lat} | {e2e} | {late}")
 }
 
 fn misses_cell(e: &Entry) -> String {
@@ -277,12 +290,13 @@ fn repeats_cell(e: &Entry) -> String {
 
 fn table(out: &mut String, entries: &[&Entry]) {
     out.push_str(
-        "| configuration | loop | wait | pinning | rate | runs | ticks | p50 µs | p99 µs | p99.9 µs \
-         | p99.99 µs | max µs | e2e p99.9 µs | e2e p99.99 µs | misses | ticks/s \
-         | CPU % total (P/C/O/M) | ctx sw/tick |\n",
+        "| configuration | loop | wait | pinning | rate | runs | ticks | min µs | mean µs | p50 µs \
+         | p99 µs | p99.9 µs | p99.99 µs | max µs | e2e p99.9 µs | e2e p99.99 µs \
+         | lateness min / mean / max µs | misses | ticks/s | CPU % total (P/C/O/M) | ctx sw/tick |\n",
     );
     out.push_str(
-        "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:\
+         |---:|---:|\n",
     );
     for e in entries {
         let note = e
@@ -706,6 +720,8 @@ mod tests {
             duration_s: 60.0,
             ticks: 60_001,
             latency_ns: Some(LatencyNs {
+                min: p99 / 4,
+                mean: (p99 / 2) as f64,
                 p50: p99 / 2,
                 p99,
                 p999: p99 * 2,

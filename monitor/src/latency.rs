@@ -7,10 +7,16 @@ use hdrhistogram::Histogram;
 use crate::summary::LatencyNs;
 
 /// A latency histogram in nanoseconds: 1 ns to 60 s at 3 significant digits, saturating
-/// beyond the top so that one absurd outlier cannot fail a run.
+/// beyond the top so that one absurd outlier cannot fail a run; beside it the exact smallest
+/// value and sum, for cyclictest's min and mean (a bucket is up to 0.1 % wide, and a mean of
+/// bucket midpoints is not the mean of the values).
 #[derive(Debug, Clone)]
 pub struct LatencyHistogram {
     hist: Histogram<u64>,
+    /// Smallest value recorded (`u64::MAX` before the first).
+    min_ns: u64,
+    /// Sum of the values recorded; u128, so that no run can overflow it.
+    sum_ns: u128,
 }
 
 impl Default for LatencyHistogram {
@@ -26,12 +32,37 @@ impl LatencyHistogram {
         LatencyHistogram {
             hist: Histogram::new_with_bounds(1, 60_000_000_000, 3)
                 .expect("static bounds are valid"),
+            min_ns: u64::MAX,
+            sum_ns: 0,
         }
     }
 
-    /// Records one value, ns (0 is recorded as the lowest bucket).
+    /// Records one value, ns (0 is recorded as the lowest bucket; the exact min and mean see
+    /// the value itself).
     pub fn record(&mut self, value_ns: u64) {
         self.hist.saturating_record(value_ns.max(1));
+        self.min_ns = self.min_ns.min(value_ns);
+        self.sum_ns += u128::from(value_ns);
+    }
+
+    /// Empties the histogram (its buffers kept).
+    pub fn reset(&mut self) {
+        self.hist.reset();
+        self.min_ns = u64::MAX;
+        self.sum_ns = 0;
+    }
+
+    /// The exact mean of the values recorded, ns (`None` when nothing was).
+    #[must_use]
+    pub fn mean(&self) -> Option<f64> {
+        let n = self.hist.len();
+        (n > 0).then(|| self.sum_ns as f64 / n as f64)
+    }
+
+    /// The exact smallest value recorded, ns (`None` when nothing was).
+    #[must_use]
+    pub fn min(&self) -> Option<u64> {
+        (!self.hist.is_empty()).then_some(self.min_ns)
     }
 
     /// Values recorded.
@@ -47,6 +78,8 @@ impl LatencyHistogram {
             return None;
         }
         Some(LatencyNs {
+            min: self.min_ns,
+            mean: self.sum_ns as f64 / self.hist.len() as f64,
             p50: self.hist.value_at_quantile(0.5),
             p99: self.hist.value_at_quantile(0.99),
             p999: self.hist.value_at_quantile(0.999),
@@ -132,6 +165,31 @@ mod tests {
         assert!(close(p.p9999, 9_999_000), "{p:?}");
         assert!(close(p.max, 10_000_000), "{p:?}");
         assert!(LatencyHistogram::new().percentiles().is_none());
+        // Exact, not bucketed: 1000 and the mean of 1000..=10_000_000 step 1000.
+        assert_eq!(p.min, 1000);
+        assert_eq!(p.mean, 5_000_500.0);
+    }
+
+    #[test]
+    fn min_and_mean_are_the_values_not_their_buckets() {
+        let mut h = LatencyHistogram::new();
+        assert_eq!((h.min(), h.mean()), (None, None));
+        // 123_456 lies in a bucket 64 ns wide; 0 is recorded as 1 in the histogram.
+        for v in [123_456u64, 0, 7] {
+            h.record(v);
+        }
+        let p = h.percentiles().unwrap();
+        assert_eq!(p.min, 0);
+        assert_eq!(p.mean, 123_463.0 / 3.0);
+        assert_eq!((h.min(), h.mean()), (Some(0), Some(123_463.0 / 3.0)));
+        assert!(p.max >= 123_456 && p.max <= 123_456 + 124, "{p:?}");
+    }
+
+    #[test]
+    fn a_summary_written_before_min_and_mean_still_reads() {
+        let old = r#"{"p50": 1, "p99": 2, "p999": 3, "max": 4}"#;
+        let l: LatencyNs = serde_json::from_str(old).unwrap();
+        assert_eq!((l.min, l.mean, l.p9999, l.max), (0, 0.0, 0, 4));
     }
 
     #[test]

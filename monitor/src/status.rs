@@ -12,10 +12,17 @@ fn us(ns: u64) -> String {
     format!("{:.1}us", ns as f64 / 1e3)
 }
 
+/// µs with one decimal from a fractional ns value (a mean).
+fn us_f(ns: f64) -> String {
+    format!("{:.1}us", ns / 1e3)
+}
+
 fn percentiles(l: Option<LatencyNs>) -> String {
     l.map_or("-".to_string(), |l| {
         format!(
-            "p50 {} p99 {} p99.9 {} p99.99 {} max {}",
+            "min {} mean {} p50 {} p99 {} p99.9 {} p99.99 {} max {}",
+            us(l.min),
+            us_f(l.mean),
             us(l.p50),
             us(l.p99),
             us(l.p999),
@@ -25,9 +32,11 @@ fn percentiles(l: Option<LatencyNs>) -> String {
     })
 }
 
-/// The monitor's one-line live status, e.g. `t=3.0s tick=3000 rate=1000/s loop p50=12.3us
-/// p99=40.1us max=210.0us misses=0 violations=0 rejected=0 lost=0 noise: steal 0, ivcs 21.3k,
-/// noisy 2/60 alive: plant controller observer`; `noise` is the noise record's part
+/// The monitor's one-line live status, e.g. `t=3.0s tick=3000 rate=1000/s loop min=9.1us
+/// mean=12.9us p50=12.3us p99=40.1us max=210.0us late min=0.3us mean=2.1us max=57.0us misses=0
+/// violations=0 rejected=0 lost=0 noise: steal 0, ivcs 21.3k, noisy 2/60 alive: plant
+/// controller observer` (min / mean / max as cyclictest prints them, beside the percentiles;
+/// `late`: how late the plant woke for its ticks); `noise` is the noise record's part
 /// ([`crate::noise::analysis::status_part`]; left out when empty), `alive` lists the live
 /// processes. While processes are lost it ends with e.g. `LOST: controller since tick 3000`.
 #[must_use]
@@ -37,8 +46,26 @@ pub fn status_line(rec: &Recorder, rows_per_s: f64, alive: &str, noise: &str) ->
         .last_written()
         .map_or("-".to_string(), |(_, k)| k.to_string());
     let lat = s.latency_ns.map_or("loop -".to_string(), |l| {
-        format!("loop p50={} p99={} max={}", us(l.p50), us(l.p99), us(l.max))
+        format!(
+            "loop min={} mean={} p50={} p99={} max={}",
+            us(l.min),
+            us_f(l.mean),
+            us(l.p50),
+            us(l.p99),
+            us(l.max)
+        )
     });
+    let late = s
+        .timing_ns
+        .and_then(|t| t.tick_lateness)
+        .map_or(String::new(), |l| {
+            format!(
+                " late min={} mean={} max={}",
+                us(l.min),
+                us_f(l.mean),
+                us(l.max)
+            )
+        });
     let applied = s.applied_torque_violations.unwrap_or(0);
     let applied = if applied > 0 {
         format!(" applied-violations={applied}")
@@ -68,7 +95,7 @@ pub fn status_line(rec: &Recorder, rows_per_s: f64, alive: &str, noise: &str) ->
         format!(" {noise}")
     };
     format!(
-        "t={t} tick={tick} rate={rows_per_s:.0}/s {lat} misses={} violations={}{applied} \
+        "t={t} tick={tick} rate={rows_per_s:.0}/s {lat}{late} misses={} violations={}{applied} \
          rejected={} lost={}{noise} alive: {alive}{lost}",
         s.deadline_misses,
         s.torque_bound_violations,
@@ -138,6 +165,9 @@ pub fn report(s: &Summary) -> String {
         opt(s.applied_torque_violations)
     );
     out += &format!("  loop latency    {}\n", percentiles(s.latency_ns));
+    if let Some(l) = s.timing_ns.and_then(|t| t.tick_lateness) {
+        out += &format!("  tick lateness   {}\n", percentiles(Some(l)));
+    }
     if let Some(e) = s.end_to_end_ns {
         // Due time → Torque at the plant, every tick: what the vehicle feels.
         out += &format!(
@@ -273,7 +303,10 @@ mod tests {
         r.poll();
         let line = status_line(&r, 1000.0, "plant controller", "");
         assert!(
-            line.starts_with("t=0.0s tick=1 rate=1000/s loop p50=10.0us"),
+            line.starts_with(
+                "t=0.0s tick=1 rate=1000/s loop min=10.0us mean=10.0us p50=10.0us p99=10.0us \
+                 max=10.0us late min=0.5us mean=0.5us max=0.5us misses=0"
+            ),
             "{line}"
         );
         assert!(
@@ -288,7 +321,8 @@ mod tests {
         );
         assert!(
             text.contains(
-                "  loop latency    p50 10.0us p99 10.0us p99.9 10.0us p99.99 10.0us max 10.0us"
+                "  loop latency    min 10.0us mean 10.0us p50 10.0us p99 10.0us p99.9 10.0us \
+                 p99.99 10.0us max 10.0us\n  tick lateness   min 0.5us"
             ),
             "{text}"
         );

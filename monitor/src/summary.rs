@@ -9,9 +9,18 @@ use crate::faults::Faults;
 use crate::ise::Ise;
 use crate::record::TickRecord;
 
-/// Latency percentiles, ns (multi-process runs only).
+/// Latency statistics, ns (multi-process runs only): cyclictest's min / mean / max beside
+/// HdrHistogram's percentiles.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LatencyNs {
+    /// Smallest value recorded, exact (not a histogram bucket); absent (0) in files written
+    /// before it was added.
+    #[serde(default)]
+    pub min: u64,
+    /// Mean of the values recorded, exact (their sum over their count, not the histogram's
+    /// bucketed mean); absent (0) in files written before it was added.
+    #[serde(default)]
+    pub mean: f64,
     /// Median.
     pub p50: u64,
     /// 99th percentile.
@@ -22,7 +31,8 @@ pub struct LatencyNs {
     /// files written before it was added.
     #[serde(default)]
     pub p9999: u64,
-    /// Maximum.
+    /// Maximum: the histogram's (the highest value of the largest value's bucket, at most
+    /// 0.1 % above the exact maximum at 3 significant digits), as in the `.hgrm` files.
     pub max: u64,
 }
 
