@@ -3,7 +3,7 @@
 #
 #   scripts/launch.sh [--config FILE] [--mode realtime|lockstep] [--out DIR] [--prefix P]
 #                     [--law adrc|quaternion-pd] [--bin-dir DIR] [--no-build] [--no-figures]
-#                     [--processes FILE] [--restart never|on-failure] [--restart-delay S]
+#                     [--mcap] [--processes FILE] [--restart never|on-failure] [--restart-delay S]
 #                     [--max-restarts N]
 #                     [--fault kill:NAME@WHEN | freeze:NAME@WHEN+D | restart:NAME@WHEN]...
 #

@@ -519,6 +519,7 @@ pub fn run_set(
         // The run's files are exported below, after the measurement: the export formats
         // every tick as text, which is no part of the loop's cost.
         export: false,
+        mcap: false,
     };
     let mut guard = RunGuard::new(prefix, dir)?;
     for spec in set_specs(bins, &run, kind) {
@@ -796,6 +797,7 @@ mod tests {
             law: None,
             figures: false,
             export: false,
+            mcap: false,
         };
         let real = set_specs(&bins, &run, LoopKind::Adrc);
         let floor = set_specs(&bins, &run, LoopKind::Floor);

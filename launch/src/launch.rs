@@ -58,6 +58,8 @@ pub struct Options {
     pub bin_dir: PathBuf,
     /// The monitor draws its figures.
     pub figures: bool,
+    /// The monitor's export writes `run.mcap` too.
+    pub mcap: bool,
     /// The process set (`None`: the built-in default, config/processes.toml).
     pub processes: Option<PathBuf>,
     /// The restart policy of processes without one of their own.
@@ -183,6 +185,7 @@ pub fn launch(opts: &Options) -> Result<u8> {
         law: opts.law,
         figures: opts.figures,
         export: true,
+        mcap: opts.mcap,
     };
     let specs = set.specs(&opts.bin_dir, &run, opts.restart);
     let mode_name = if mode == Mode::Lockstep {

@@ -53,6 +53,9 @@ struct Args {
     /// The monitor draws no figures.
     #[arg(long)]
     no_figures: bool,
+    /// The run directory gets run.mcap too, at the end of the run (the run for Foxglove).
+    #[arg(long)]
+    mcap: bool,
     /// The process set (default: the built-in one, as config/processes.toml).
     #[arg(long, value_name = "FILE")]
     processes: Option<PathBuf>,
@@ -141,6 +144,7 @@ fn main() -> ExitCode {
                 .map_or_else(|| PathBuf::from("."), PathBuf::from)
         }),
         figures: !args.no_figures,
+        mcap: args.mcap,
         processes: args.processes,
         restart: RestartPolicy {
             restart: match args.restart {

@@ -302,6 +302,8 @@ pub struct RunArgs {
     pub figures: bool,
     /// The monitor exports the run log at the end (the benchmark exports after measuring).
     pub export: bool,
+    /// The export writes `run.mcap` too.
+    pub mcap: bool,
 }
 
 impl RunArgs {
@@ -337,6 +339,9 @@ impl RunArgs {
                 }
                 if !self.export {
                     a.push("--no-export".to_string());
+                }
+                if self.mcap {
+                    a.push("--mcap".to_string());
                 }
             }
             Role::Controller => {
@@ -457,12 +462,23 @@ mod tests {
             law: Some(adrc_common::config::Law::QuaternionPd),
             figures: false,
             export: true,
+            mcap: false,
         };
         let specs = ProcessSet::default().specs(Path::new("/bin"), &run, RestartPolicy::default());
         let common = "--config /c.toml --prefix p1 --mode lockstep";
         let line = |i: usize| specs[i].args.join(" ");
         assert_eq!(specs[0].program, Path::new("/bin/monitor"));
         assert_eq!(line(0), format!("{common} --out /runs/a --no-figures"));
+        let with_mcap = RunArgs {
+            mcap: true,
+            ..run.clone()
+        };
+        let specs_mcap =
+            ProcessSet::default().specs(Path::new("/bin"), &with_mcap, RestartPolicy::default());
+        assert_eq!(
+            specs_mcap[0].args.join(" "),
+            format!("{common} --out /runs/a --no-figures --mcap")
+        );
         assert_eq!(line(1), common);
         assert_eq!(line(2), format!("{common} --law quaternion-pd"));
         assert_eq!(specs[3].name, "plant");

@@ -4,7 +4,11 @@
 //! From the replay ([`crate::replay`]) it writes, each atomically (temporary file + rename):
 //! * `ticks.csv`: every row ([`crate::ticks_csv`]);
 //! * `timing.csv` and the `.hgrm` latency histograms — multi-process logs only: an in-process
-//!   log ([`Origin::InProcess`], every receive stamp 0) has no timing to show;
+//!   log ([`Origin::InProcess`], every receive stamp 0) has no timing to show; beside them
+//!   `loop_latency.hlog` and `tick_lateness.hlog`, the same values one interval per second
+//!   (HdrHistogram interval logs, [`adrc_monitor::intervals`]);
+//! * `run.mcap` when asked ([`Options::mcap`]): the rows, the timing and the faults as MCAP,
+//!   for Foxglove ([`crate::mcap`]);
 //! * `summary.json`: [`Recorder::summary`](adrc_monitor::recorder::Recorder::summary), except
 //!   - its `faults`, taken from the live monitor's fault record (`monitor-state.json`) when
 //!     the run directory has one: losses by silence or by a dead node, and restarts, were seen
@@ -32,24 +36,37 @@ use adrc_monitor::noise::file::{self as noise_file, NOISE_FILE};
 use adrc_monitor::output::{write_summary, SUMMARY_FILE};
 use adrc_monitor::summary::Summary;
 
+use adrc_common::config::Mode;
+use adrc_monitor::intervals::{write_interval_log, IntervalSeries};
+
 use crate::figures::figure_run;
 use crate::files::{write_atomically, WriteError};
+use crate::mcap::{write_mcap, Input, TimeBase, MCAP_FILE};
 use crate::replay::{replay, LogEnd, Origin, Replay, ReplayError, RUN_LOG_FILE};
 use crate::ticks_csv::{write_ticks, TICKS_FILE};
 use crate::timing_csv::{write_timing, TIMING_FILE};
+use crate::wall_clock::{Source, WallClock};
 
 /// What to write besides the data files.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Options {
     /// Draw the figures.
     pub figures: bool,
+    /// Write `run.mcap`.
+    pub mcap: bool,
 }
 
 impl Default for Options {
     fn default() -> Options {
-        Options { figures: true }
+        Options {
+            figures: true,
+            mcap: false,
+        }
     }
 }
+
+/// The interval logs beside the `.hgrm` files: their names and what they hold.
+pub const HLOG_FILES: [&str; 2] = ["loop_latency.hlog", "tick_lateness.hlog"];
 
 /// What an export did.
 #[derive(Debug, Clone)]
@@ -111,6 +128,22 @@ pub fn export(dir: &Path, options: Options) -> Result<Export, ExportError> {
             files.push(path);
         }
     }
+    // The wall clock of a realtime run, read once for the interval logs and the MCAP file.
+    let wall = (replay.origin == Origin::MultiProcess).then(|| WallClock::of_run(dir));
+    if let Some(w) = &wall {
+        files.extend(write_interval_logs(dir, &replay, w)?);
+    }
+    if options.mcap {
+        let realtime = replay.config.runtime.mode == Mode::Realtime;
+        if realtime && wall.as_ref().is_some_and(|w| w.source() == Source::Now) {
+            warnings.push(format!(
+                "no plant announcement of tick 0 in {}: run.mcap's log times are the State \
+                 publications moved to the wall clock by the clocks' offset now",
+                dir.join("logs").display()
+            ));
+        }
+        files.push(write_run_mcap(dir, &replay, &summary, wall)?);
+    }
     files.push(write_summary_file(dir, &summary)?);
     if options.figures {
         if replay.rows.is_empty() {
@@ -152,6 +185,62 @@ pub fn export_summary(dir: &Path) -> Result<Export, ExportError> {
         files,
         warnings,
     })
+}
+
+/// Writes `loop_latency.hlog` and `tick_lateness.hlog` from the replay's intervals, interval 0
+/// at the first State's publication on the wall clock `wall`.
+fn write_interval_logs(
+    dir: &Path,
+    replay: &Replay,
+    wall: &WallClock,
+) -> Result<Vec<PathBuf>, WriteError> {
+    let Some(iv) = replay.recorder.histograms().intervals() else {
+        return Ok(Vec::new());
+    };
+    let first_epoch = replay.rows.first().map_or(0, |r| r.epoch);
+    let start = wall.system_time(first_epoch, iv.origin_ns().unwrap_or(0));
+    let series: [(&str, &IntervalSeries, &str); 2] = [
+        (HLOG_FILES[0], &iv.loop_latency, "loop latency"),
+        (HLOG_FILES[1], &iv.tick_lateness, "tick lateness"),
+    ];
+    let mut files = Vec::new();
+    for (name, s, what) in series {
+        let path = dir.join(name);
+        write_atomically(&path, |w| write_interval_log(w, s, what, start))?;
+        files.push(path);
+    }
+    Ok(files)
+}
+
+/// Writes `run.mcap`: times simulated for an in-process or lockstep run, on the wall clock
+/// for a realtime one.
+fn write_run_mcap(
+    dir: &Path,
+    replay: &Replay,
+    summary: &Summary,
+    wall: Option<WallClock>,
+) -> Result<PathBuf, WriteError> {
+    let multi = replay.origin == Origin::MultiProcess;
+    let realtime = multi && replay.config.runtime.mode == Mode::Realtime;
+    let time_base = match wall {
+        Some(w) if realtime => TimeBase::Realtime(w),
+        _ => TimeBase::Simulated,
+    };
+    let mode = match (multi, replay.config.runtime.mode) {
+        (false, _) => "in-process",
+        (true, Mode::Lockstep) => "lockstep",
+        (true, Mode::Realtime) => "realtime",
+    };
+    let input = Input {
+        rows: &replay.rows,
+        summary,
+        mode,
+        timing: multi,
+        time_base: &time_base,
+    };
+    let path = dir.join(MCAP_FILE);
+    write_atomically(&path, |w| write_mcap(w, &input))?;
+    Ok(path)
 }
 
 fn write_summary_file(dir: &Path, summary: &Summary) -> Result<PathBuf, WriteError> {

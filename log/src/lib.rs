@@ -11,6 +11,8 @@
 //! * [`timing_csv`]: the `timing.csv` writer;
 //! * [`export`]: the run directory's files from a replay;
 //! * [`figures`]: the figures' data ([`adrc_figures::Run`]) from ticks in memory or on disk;
+//! * [`mcap`]: `run.mcap`, the run for Foxglove, with its schemas in [`mcap_schema`];
+//! * [`wall_clock`]: a multi-process run's CLOCK_MONOTONIC stamps on CLOCK_REALTIME;
 //! * [`files`]: atomic writes (temporary file + rename).
 //!
 //! ```no_run
@@ -26,8 +28,11 @@
 pub mod export;
 pub mod figures;
 pub mod files;
+pub mod mcap;
+pub mod mcap_schema;
 pub mod replay;
 pub mod ticks_csv;
 pub mod timing_csv;
+pub mod wall_clock;
 
 pub use replay::RUN_LOG_FILE;

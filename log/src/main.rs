@@ -1,7 +1,8 @@
 //! `adrc-log`: writes a run directory's files from its run log (`run.log`).
 //!
-//! `adrc-log export [--no-figures] RUN_DIR` writes `ticks.csv`, `timing.csv` and the latency
-//! histograms (multi-process runs), `summary.json` and the figures; `adrc-log summary RUN_DIR`
+//! `adrc-log export [--no-figures] [--mcap] RUN_DIR` writes `ticks.csv`, `timing.csv`, the
+//! latency histograms and interval logs (multi-process runs), `summary.json`, the figures and,
+//! with `--mcap`, `run.mcap` (for Foxglove); `adrc-log summary RUN_DIR`
 //! writes `summary.json` only. Both print the run's report. Exit status: 0 done; 1 the log was
 //! damaged (a torn or corrupt record) and the valid records before it were exported; 2 nothing
 //! could be exported (no run log, another format, a damaged header, no sample) or another
@@ -50,10 +51,15 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<Export> {
     let done = match &args.command {
-        Command::Export { no_figures, run } => export::export(
+        Command::Export {
+            no_figures,
+            mcap,
+            run,
+        } => export::export(
             run,
             Options {
                 figures: !no_figures,
+                mcap: *mcap,
             },
         )?,
         Command::Summary { run } => export::export_summary(run)?,
@@ -90,12 +96,17 @@ struct Args {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Writes ticks.csv, timing.csv and the latency histograms (multi-process runs only),
-    /// summary.json and the figures into RUN_DIR, from RUN_DIR/run.log.
+    /// Writes ticks.csv, timing.csv, the latency histograms and interval logs (.hgrm, .hlog:
+    /// multi-process runs only), summary.json, the figures and, with --mcap, run.mcap into
+    /// RUN_DIR, from RUN_DIR/run.log.
     Export {
         /// Skip drawing the figures.
         #[arg(long)]
         no_figures: bool,
+        /// Also write RUN_DIR/run.mcap (the run for Foxglove: one JSON channel per signal,
+        /// the timing, the faults and the body attitude as foxglove.FrameTransform).
+        #[arg(long)]
+        mcap: bool,
         /// The run directory (holding run.log; monitor-state.json, when present, gives the
         /// summary's faults).
         #[arg(value_name = "RUN_DIR")]

@@ -271,7 +271,8 @@ struct Progress {
 /// Every record of `log` through a recorder of `config`, drain by drain: the recorder after
 /// `finish`, the rows, where the records ended.
 fn decide_all(log: &RunLog, config: &Config, read: &mut Progress) -> (Recorder, Vec<LiveRow>, End) {
-    let mut rec = Recorder::new(config);
+    // The replay, unlike the live monitor, keeps the per-second intervals (the `.hlog` files).
+    let mut rec = Recorder::new(config).with_intervals();
     let mut drain = Drain::default();
     let mut rows = Vec::new();
     let mut iter = log.records();

@@ -115,7 +115,7 @@ proptest! {
         let config = short_config(0.05);
         let dir = TempDir::new("arbitrary");
         common::write_log(&dir.log(), &config, &samples, |i| stamps[i]);
-        match export(dir.path(), Options { figures: false }) {
+        match export(dir.path(), Options { figures: false, mcap: false }) {
             Ok(done) => prop_assert!(done.log.dropped().is_none()),
             Err(ExportError::Replay(ReplayError::NoSamples { .. })) => {}
             // The recorder's arithmetic is checked: no record, however absurd, panics it.

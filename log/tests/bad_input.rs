@@ -43,7 +43,10 @@ fn sim_log() -> &'static SimLog {
     })
 }
 
-const NO_FIGURES: Options = Options { figures: false };
+const NO_FIGURES: Options = Options {
+    figures: false,
+    mcap: false,
+};
 
 /// Exports `bytes` as a run directory's run.log.
 fn export_bytes(bytes: &[u8]) -> (TempDir, Result<Export, ExportError>) {

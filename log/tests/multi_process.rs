@@ -137,7 +137,14 @@ fn the_export_is_what_the_live_monitor_recorded() {
     );
 
     // Without the fault record: the samples alone, and a warning.
-    let done = export(dir.path(), Options { figures: false }).unwrap();
+    let done = export(
+        dir.path(),
+        Options {
+            figures: false,
+            mcap: false,
+        },
+    )
+    .unwrap();
     assert!(
         done.warnings[0].contains("monitor-state.json"),
         "{:?}",
@@ -150,7 +157,14 @@ fn the_export_is_what_the_live_monitor_recorded() {
     // With it: the live monitor's summary, field for field (as written: an episode's epoch
     // and publication time are the detector's own, not summary fields).
     Handover::write_json(dir.path(), &rec.handover().to_json()).unwrap();
-    let done = export(dir.path(), Options { figures: false }).unwrap();
+    let done = export(
+        dir.path(),
+        Options {
+            figures: false,
+            mcap: false,
+        },
+    )
+    .unwrap();
     assert!(done.warnings.is_empty(), "{:?}", done.warnings);
     assert_eq!(
         serde_json::to_value(&done.summary).unwrap(),
@@ -271,7 +285,14 @@ fn the_export_puts_the_noise_record_over_the_ticks_into_the_summary() {
         text += &line(&at(i, steal), 2);
     }
     std::fs::write(dir.path().join(NOISE_FILE), text).unwrap();
-    let done = export(dir.path(), Options { figures: false }).unwrap();
+    let done = export(
+        dir.path(),
+        Options {
+            figures: false,
+            mcap: false,
+        },
+    )
+    .unwrap();
     let n = done.summary.noise.as_ref().expect("a noise record");
     assert_eq!((n.samples, n.intervals.total, n.intervals.noisy), (3, 2, 1));
     assert_eq!(n.cpus[0].steal_ns, Some(10 * MS));

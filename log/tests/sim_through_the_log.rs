@@ -21,7 +21,14 @@ fn the_paper_run_exported_from_its_log_is_simulate_byte_for_byte() {
     for law in [Law::Adrc, Law::QuaternionPd] {
         let dir = TempDir::new(law.name());
         let written = adrc_sim::write_run_log(&config, law, &dir.log()).expect("write run.log");
-        let done = export(dir.path(), Options { figures: false }).expect("export");
+        let done = export(
+            dir.path(),
+            Options {
+                figures: false,
+                mcap: false,
+            },
+        )
+        .expect("export");
         let run = adrc_sim::simulate(&config, law).expect("simulate");
 
         // What `output::write_ticks(simulate().records)` wrote before the log existed: the

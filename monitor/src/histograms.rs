@@ -2,6 +2,7 @@
 //! name of the `.hgrm` file it goes to.
 
 use crate::end_to_end::EndToEnd;
+use crate::intervals::Intervals;
 use crate::latency::LatencyHistogram;
 use crate::timing::TimingRow;
 
@@ -24,6 +25,10 @@ pub struct Histograms {
     pub tick_lateness: LatencyHistogram,
     /// Every tick from its due time to its Torque's arrival, misses and slips included.
     pub end_to_end: EndToEnd,
+    /// The loop latency and tick lateness a second at a time (the `.hlog` files), kept only
+    /// when asked for ([`Histograms::with_intervals`]): the replay keeps them, the live
+    /// monitor does not.
+    intervals: Option<Box<Intervals>>,
 }
 
 impl Histograms {
@@ -39,6 +44,35 @@ impl Histograms {
             estimate_age: LatencyHistogram::new(),
             tick_lateness: LatencyHistogram::new(),
             end_to_end: EndToEnd::new(period_s, deadline_fraction),
+            intervals: None,
+        }
+    }
+
+    /// The same, keeping the per-second intervals too.
+    #[must_use]
+    pub fn with_intervals(mut self) -> Histograms {
+        self.intervals = Some(Box::default());
+        self
+    }
+
+    /// The per-second intervals, when kept.
+    #[must_use]
+    pub fn intervals(&self) -> Option<&Intervals> {
+        self.intervals.as_deref()
+    }
+
+    /// A State published at `publish_ns` was accepted (the first starts the intervals).
+    pub fn on_state(&mut self, publish_ns: u64) {
+        if let Some(iv) = &mut self.intervals {
+            iv.start_at(publish_ns);
+        }
+    }
+
+    /// Records a loop latency carried by the State published at `publish_ns`.
+    pub fn record_loop_latency(&mut self, value_ns: u64, publish_ns: u64) {
+        self.loop_latency.record(value_ns);
+        if let Some(iv) = &mut self.intervals {
+            iv.record_loop_latency(value_ns, publish_ns);
         }
     }
 
@@ -46,6 +80,9 @@ impl Histograms {
     /// it is recorded from the State that carries it, `State(k+1)`.)
     pub fn record_row(&mut self, t: &TimingRow) {
         self.tick_lateness.record(t.tick_lateness_ns);
+        if let Some(iv) = &mut self.intervals {
+            iv.record_tick_lateness(t.tick_lateness_ns, t.state_publish_ns);
+        }
         for (hist, v) in [
             (&mut self.state_hop, t.state_hop_ns),
             (&mut self.torque_hop, t.torque_hop_ns),

@@ -14,6 +14,8 @@
 //! * [`record`]: [`record::TickRecord`], a tick's signals, one row of `ticks.csv`;
 //! * [`timing`]: [`timing::TimingRow`], a tick's time stamps, one row of `timing.csv`;
 //! * [`histograms`]: the latency histograms of a run, one `.hgrm` file each;
+//! * [`intervals`]: per-second histograms of the loop latency and tick lateness, the `.hlog`
+//!   interval logs;
 //! * [`latency`]: one latency histogram (HdrHistogram) and its text format;
 //! * [`ise`]: the ISE indices (19)–(21);
 //! * [`summary`]: the run summary (`summary.json`), with the torque-bound checks;
@@ -37,6 +39,7 @@ pub mod end_to_end;
 pub mod faults;
 pub mod handover;
 pub mod histograms;
+pub mod intervals;
 pub mod ise;
 pub mod latency;
 pub mod noise;

@@ -29,6 +29,7 @@ fn run(args: Args) -> Result<()> {
         out: args.out,
         no_figures: args.no_figures,
         no_export: args.no_export,
+        mcap: args.mcap,
     };
     run_session(&config, &options).map(|_| ())
 }
@@ -55,4 +56,7 @@ struct Args {
     /// with `adrc-log export DIR`).
     #[arg(long)]
     no_export: bool,
+    /// Have the export also write run.mcap (the run for Foxglove).
+    #[arg(long)]
+    mcap: bool,
 }

@@ -12,8 +12,9 @@ pub const TIMING_HEADER: &str = "tick,state_publish_ns,controller_receive_ns,com
 torque_publish_ns,plant_receive_ns,loop_latency_ns,state_hop_ns,torque_hop_ns,estimate_age_ns,\
 tick_lateness_ns";
 
-/// One tick's time stamps and durations, ns (`None`: unknown).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// One tick's time stamps and durations, ns (`None`: unknown). Serialised (the MCAP export's
+/// `/timing`) with the names of its `timing.csv` columns, `null` where unknown.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct TimingRow {
     /// k.
     pub tick: u64,

@@ -2,7 +2,8 @@
 //!
 //! `sim --config config/paper.toml --law adrc --out runs/adrc` writes the run log `run.log`
 //! and `config.toml`, then exports the log (`adrc_log::export`, as the monitor's runs are
-//! exported) into `ticks.csv`, `summary.json` and the figures; `sim --law both` runs both laws
+//! exported) into `ticks.csv`, `summary.json`, the figures and, with `--mcap`, `run.mcap`;
+//! `sim --law both` runs both laws
 //! and draws the paper's comparison figures; `sim compare ADRC_DIR PD_DIR --out DIR` draws them
 //! from two existing runs, read with `adrc_log`'s `ticks.csv` reader.
 
@@ -72,7 +73,7 @@ fn run(args: Args) -> Result<()> {
         } else {
             out.clone()
         };
-        run_one(&config, law, &dir, args.no_figures)?;
+        run_one(&config, law, &dir, args.no_figures, args.mcap)?;
     }
     if both && !args.no_figures {
         compare(
@@ -84,7 +85,7 @@ fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn run_one(config: &Config, law: Law, dir: &Path, no_figures: bool) -> Result<()> {
+fn run_one(config: &Config, law: Law, dir: &Path, no_figures: bool, mcap: bool) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     // The run directory is this run's: a log of an earlier run there is replaced, as the
     // other files are.
@@ -104,6 +105,7 @@ fn run_one(config: &Config, law: Law, dir: &Path, no_figures: bool) -> Result<()
         dir,
         Options {
             figures: !no_figures,
+            mcap,
         },
     )?;
     for w in &done.warnings {
@@ -197,6 +199,9 @@ struct Args {
     /// Skip drawing the figures.
     #[arg(long)]
     no_figures: bool,
+    /// Also write run.mcap into the run directory (the run for Foxglove; see docs/outputs.md).
+    #[arg(long)]
+    mcap: bool,
     /// Print each unmet condition of Proposition 2 with its values (default: one line).
     #[arg(long, short)]
     verbose: bool,

@@ -118,3 +118,56 @@ pub fn ticks_bytes(records: &[TickRecord]) -> Vec<u8> {
     }
     out
 }
+
+/// `samples` as the processes of a multi-process run would have published them: plant epoch
+/// `epoch`, State(k) published at `t0 + k·spacing_ns`, the plant's loop latency of tick k−1
+/// (20 µs + 3k ns) and lateness (1 µs + 7k ns mod 5 µs), the controller's stamps. (As
+/// `multi_process.rs` does at 1 ms, here at any spacing, for runs spanning seconds.)
+pub fn stamped(samples: &[LoopSample], epoch: u64, t0: u64, spacing_ns: u64) -> Vec<LoopSample> {
+    let at = |k: u64| t0 + k * spacing_ns;
+    samples
+        .iter()
+        .map(|s| match *s {
+            LoopSample::State(mut x) => {
+                let k = x.header.tick;
+                x.header.epoch = epoch;
+                x.header.publish_ns = at(k);
+                x.prev_loop_latency_ns = if k > 0 { 20_000 + 3 * k } else { 0 };
+                x.tick_lateness_ns = 1_000 + (7 * k) % 5_000;
+                LoopSample::State(x)
+            }
+            LoopSample::Torque(mut x) => {
+                let k = x.header.tick;
+                x.header.epoch = epoch;
+                x.header.publish_ns = at(k) + 15_000;
+                x.state_publish_ns = at(k);
+                x.state_receive_ns = at(k) + 5_000;
+                x.compute_ns = 3_000 + k;
+                LoopSample::Torque(x)
+            }
+            LoopSample::Estimate(mut x) => {
+                let k = x.header.tick;
+                x.header.epoch = epoch;
+                x.header.publish_ns = at(k.saturating_sub(1)) + 18_000;
+                x.compute_ns = 2_000;
+                LoopSample::Estimate(x)
+            }
+            LoopSample::DrainEnd => LoopSample::DrainEnd,
+        })
+        .collect()
+}
+
+/// Receive stamps for `samples`: each sample's tick's State publish time plus 30 µs (never 0:
+/// a multi-process log).
+pub fn receive_ns(samples: &[LoopSample]) -> Vec<u64> {
+    let mut now = 1;
+    samples
+        .iter()
+        .map(|s| {
+            if let LoopSample::State(x) = s {
+                now = x.header.publish_ns + 30_000;
+            }
+            now
+        })
+        .collect()
+}

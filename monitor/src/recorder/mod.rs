@@ -57,6 +57,10 @@ pub struct LiveRow {
     pub timing: TimingRow,
     /// False when `Torque(k)` never came.
     pub has_torque: bool,
+    /// The torque the plant applied over [t_{k−1}, t_k] (after saturation), N·m, as `State(k)`
+    /// reports it: not a `ticks.csv` column (that file stays byte-identical to `sim`'s), but
+    /// the MCAP export shows it beside the commanded one.
+    pub applied_torque_nm: [f64; 3],
 }
 
 /// A publisher's cumulative counter, summed over its restarts (a drop means it restarted).
@@ -179,6 +183,14 @@ impl Recorder {
         }
     }
 
+    /// Keeps the loop latency and the tick lateness a second at a time as well
+    /// ([`Histograms::intervals`], the `.hlog` files): for the replay, not the live monitor.
+    #[must_use]
+    pub fn with_intervals(mut self) -> Recorder {
+        self.hist = self.hist.with_intervals();
+        self
+    }
+
     /// Sets how many ticks a State waits for its Torque after the plant moved on (at least 1).
     #[must_use]
     pub fn with_join_window(mut self, ticks: u64) -> Recorder {
@@ -224,9 +236,11 @@ impl Recorder {
         self.states_accepted += 1;
         self.first_state_ns.get_or_insert(h.publish_ns);
         self.last_state_ns = h.publish_ns;
+        self.hist.on_state(h.publish_ns);
         // State(k+1) carries tick k's loop latency (0 when the plant missed Torque(k)).
         if h.tick > 0 && s.prev_loop_latency_ns > 0 {
-            self.hist.loop_latency.record(s.prev_loop_latency_ns);
+            self.hist
+                .record_loop_latency(s.prev_loop_latency_ns, h.publish_ns);
         }
         self.end_of_run_seen |= h.flags & flags::END_OF_RUN != 0;
         self.faults.on_state(&s);
@@ -621,6 +635,7 @@ impl Recorder {
             record,
             timing,
             has_torque: torque.is_some(),
+            applied_torque_nm: s.applied_torque_nm,
         });
     }
 

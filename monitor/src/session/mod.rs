@@ -67,6 +67,8 @@ pub struct Options {
     pub no_figures: bool,
     /// Leave the run log unexported at the end.
     pub no_export: bool,
+    /// Have `adrc-log export` write `run.mcap` too.
+    pub mcap: bool,
 }
 
 /// Why the recording stopped.
@@ -386,7 +388,7 @@ impl<'a> Session<'a> {
             ),
             Finale::Export => {
                 eprintln!("monitor: recorded {log_bytes} bytes; exporting");
-                export(out, options.no_figures)?;
+                export(out, options.no_figures, options.mcap)?;
             }
         }
         drop((states, torques, estimates, progress));
@@ -443,13 +445,16 @@ fn write_handover(w: &mut HandoverWriter, out: &Path, rec: &Recorder) {
 /// ticks.csv, timing.csv, histograms, summary.json and figures come from the log, in a
 /// process of their own (the figures cost seconds of CPU and a renderer the monitor need not
 /// link).
-fn export(out: &Path, no_figures: bool) -> Result<()> {
+fn export(out: &Path, no_figures: bool, mcap: bool) -> Result<()> {
     let exe = std::env::current_exe().context("finding the monitor's own executable")?;
     let tool = exe.with_file_name("adrc-log");
     let mut cmd = std::process::Command::new(&tool);
     cmd.arg("export");
     if no_figures {
         cmd.arg("--no-figures");
+    }
+    if mcap {
+        cmd.arg("--mcap");
     }
     cmd.arg(out);
     let status = cmd.status().with_context(|| {

@@ -668,6 +668,7 @@ fn loop_specs(
         law: Some(law),
         figures: false,
         export: true,
+        mcap: false,
     };
     adrc_launch::set::ProcessSet::default().specs(
         &bin_dir(),
