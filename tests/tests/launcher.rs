@@ -2,7 +2,8 @@
 //! plant applied more than Γ̄, when a process failed or when no summary was written; 130 on
 //! Ctrl-C (SIGINT to its process group, as a terminal sends it) and on SIGINT to the launcher
 //! alone, 143 on SIGTERM; and, killed outright (SIGKILL), a process set that still stops. After
-//! each, nothing of the run may still run and no iceoryx2 file of its prefix may be left.
+//! each, nothing of the run may still run and no iceoryx2 file of its prefix may be left. And
+//! `--mcap`: the run directory gets `run.mcap` with one message per tick on each channel.
 //!
 //! The failures are provoked honestly: `--bin-dir` points at a directory of symlinks to the real
 //! binaries in which one is replaced by a small script (a controller or a plant that exits at
@@ -584,5 +585,57 @@ fn a_sigkilled_launcher_leaves_nothing_running() {
     }
     let summary = read_json(&run.path("relaunch/summary.json"));
     assert_eq!(summary["ticks"], 501, "{summary:#}");
+    run.finish();
+}
+
+#[test]
+fn a_launch_with_mcap_leaves_a_run_mcap_of_every_tick_and_the_interval_logs() {
+    let _serial = machine_serial();
+    let mut run = Run::new("l-mcap");
+    let config = short_config(&run, 0.5, Mode::Lockstep);
+    let out = run.launch(
+        &config,
+        vec!["--mode".into(), "lockstep".into(), "--mcap".into()],
+        RUN_TIMEOUT,
+        "launch.sh --mcap",
+    );
+    let summary = read_json(&out.join("summary.json"));
+    let ticks = summary["ticks"].as_u64().unwrap();
+    assert_eq!(ticks, 501, "{summary:#}");
+    let bytes = fs::read(out.join("run.mcap")).expect("the monitor's export wrote run.mcap");
+    let s = mcap::Summary::read(&bytes)
+        .expect("readable")
+        .expect("a summary section");
+    let stats = s.stats.as_ref().expect("a statistics record");
+    let mut counts = std::collections::BTreeMap::new();
+    for (id, ch) in &s.channels {
+        assert!(ch.schema.is_some(), "{}: no schema", ch.topic);
+        counts.insert(
+            ch.topic.clone(),
+            stats.channel_message_counts.get(id).copied().unwrap_or(0),
+        );
+    }
+    for topic in [
+        "/state",
+        "/reference",
+        "/error",
+        "/torque",
+        "/estimate",
+        "/disturbance",
+        "/timing",
+        "/tf",
+    ] {
+        assert_eq!(counts.get(topic), Some(&ticks), "{topic}: {counts:?}");
+    }
+    assert_eq!(counts.get("/faults"), Some(&0), "{counts:?}");
+    // Lockstep: the messages are at the ticks' simulated times, 0 to 0.5 s.
+    assert_eq!(
+        (stats.message_start_time, stats.message_end_time),
+        (0, 500_000_000)
+    );
+    for f in ["loop_latency.hlog", "tick_lateness.hlog"] {
+        let text = fs::read_to_string(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert!(text.starts_with("#adrc-loop: "), "{f}:\n{text}");
+    }
     run.finish();
 }

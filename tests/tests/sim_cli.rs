@@ -2,7 +2,7 @@
 //! its `--help` promise, each figure is a real, non-blank PNG, each law's run directory is what a
 //! single-law run writes, and its summaries are what the in-process `simulate` returns (whose
 //! numbers tests/tests/paper_scenario.rs pins). The `compare` and `figures` subcommands redraw
-//! the same figures from the run directories.
+//! the same figures from the run directories. `--mcap` adds `run.mcap` and nothing else.
 //!
 //! `sim` has no IPC; the runs still go through `support::Run` for their directories, the
 //! bounded waits and the logs shown on failure.
@@ -795,4 +795,51 @@ mod png {
         chunk(b"IEND", &[]);
         out
     }
+}
+
+#[test]
+fn mcap_adds_run_mcap_and_changes_nothing_else() {
+    let mut run = Run::new("sim-mcap");
+    let config = paper_toml();
+    let out = run.path("mcap");
+    sim(
+        &mut run,
+        "mcap",
+        &[
+            &"--config",
+            &config,
+            &"--law",
+            &"adrc",
+            &"--out",
+            &out,
+            &"--no-figures",
+            &"--mcap",
+        ],
+    );
+    let mut want: BTreeSet<String> = RUN_FILES.iter().map(|f| f.to_string()).collect();
+    want.insert("run.mcap".to_string());
+    assert_eq!(files_below(&out), want);
+    // The other files are a run's without --mcap, byte for byte.
+    let plain = run.path("plain");
+    run.sim_reference("plain", &config, Law::Adrc, &plain);
+    for f in RUN_FILES {
+        assert_same_bytes(&out.join(f), &plain.join(f));
+    }
+    let bytes = fs::read(out.join("run.mcap")).unwrap();
+    let s = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
+    let stats = s.stats.expect("a statistics record");
+    let state = s
+        .channels
+        .values()
+        .find(|c| c.topic == "/state")
+        .expect("/state");
+    assert_eq!(stats.channel_message_counts.get(&state.id), Some(&10_001));
+    // t_k in ns: 0 to the 10 s horizon.
+    assert_eq!(
+        (stats.message_start_time, stats.message_end_time),
+        (0, 10_000_000_000)
+    );
+    run.finish();
 }
