@@ -6,7 +6,7 @@
 //!
 //! | topic | what | from |
 //! |---|---|---|
-//! | `/state` | q(k), ω(k) | `ticks.csv` |
+//! | `/state` | the true q(k), ω(k); what the sensor measured of them | `ticks.csv`, State(k) |
 //! | `/reference` | q_d(k), ω_d(t_k) | `ticks.csv` |
 //! | `/error` | q̃(k), ω_e(k), β̃, \|q̃_v\| | `ticks.csv` |
 //! | `/torque` | Γ(k) commanded and applied, ±Γ̄, the flags | `ticks.csv`, State(k) |
@@ -53,7 +53,7 @@ pub const MCAP_FILE: &str = "run.mcap";
 
 /// The topics, in the order their channels are declared.
 pub mod topic {
-    /// q, ω.
+    /// The true q, ω and the measured ones.
     pub const STATE: &str = "/state";
     /// q_d, ω_d.
     pub const REFERENCE: &str = "/reference";
@@ -155,6 +155,8 @@ struct StateMsg {
     t_s: f64,
     q: [f64; 4],
     omega_rad_s: [f64; 3],
+    measured_q: [f64; 4],
+    measured_omega_rad_s: [f64; 3],
 }
 
 #[derive(Serialize)]
@@ -389,6 +391,8 @@ fn write_row<W: Write + Seek>(
             t_s,
             q: r.q,
             omega_rad_s: r.omega_rad_s,
+            measured_q: row.measured_q,
+            measured_omega_rad_s: row.measured_omega_rad_s,
         },
     )?;
     o.write(

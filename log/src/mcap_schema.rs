@@ -90,22 +90,38 @@ fn with_tick(extra: Vec<(&'static str, Value)>) -> Vec<(&'static str, Value)> {
 /// `(schema name, schema)` of a channel's messages.
 pub type Schema = (&'static str, Value);
 
-/// `/state`: q(k) and ω(k).
+/// `/state`: the true q(k) and ω(k), and the measured ones.
 #[must_use]
 pub fn state() -> Schema {
     (
         "adrc.State",
         object(
             "adrc.State",
-            "The plant's attitude and rate at tick k",
+            "The plant's true attitude and rate at tick k, and what its sensor measured of them",
             &with_tick(vec![
                 (
                     "q",
-                    floats(4, "attitude q(k), scalar first [q0, q1, q2, q3]"),
+                    floats(4, "true attitude q(k), scalar first [q0, q1, q2, q3]"),
                 ),
                 (
                     "omega_rad_s",
-                    floats(3, "body angular velocity omega(k), rad/s"),
+                    floats(3, "true body angular velocity omega(k), rad/s"),
+                ),
+                (
+                    "measured_q",
+                    floats(
+                        4,
+                        "measured attitude (the controller's input), scalar first; equal to q \
+                         unless [robustness] sets a sensor delay",
+                    ),
+                ),
+                (
+                    "measured_omega_rad_s",
+                    floats(
+                        3,
+                        "measured body angular velocity (the controller's input), rad/s; equal \
+                         to omega_rad_s unless [robustness] sets a gyro noise, bias or delay",
+                    ),
                 ),
             ]),
         ),

@@ -256,6 +256,12 @@ fn an_in_process_run_reads_back_from_its_mcap_bit_for_bit() {
     // Simulated time: t_k in ns.
     check_values(&read, &ticks, |i| simulated_ns(ticks[i].t_s));
     assert_eq!(read.messages["/state"][300].log_time, 300_000_000);
+    // With the ideal sensor of the defaults the measurement is the truth, bit for bit.
+    for (i, r) in ticks.iter().enumerate() {
+        let s = &read.messages["/state"][i].json;
+        assert_floats(&s["measured_q"], &r.q, "measured q");
+        assert_floats(&s["measured_omega_rad_s"], &r.omega_rad_s, "measured omega");
+    }
     // The bounds beside the torque, for the ±Γ̄ lines.
     let t = &read.messages["/torque"][0].json;
     assert_floats(&t["bound_nm"], &config.vehicle.torque_limit_nm, "bound");
@@ -272,6 +278,46 @@ fn an_in_process_run_reads_back_from_its_mcap_bit_for_bit() {
     )
     .unwrap();
     assert!(!dir.path().join(MCAP_FILE).exists());
+}
+
+#[test]
+fn with_a_sensor_model_state_carries_the_truth_and_the_measurement() {
+    let mut config = short_config(0.2);
+    config.robustness.gyro_noise_rad_s = 0.01;
+    config.robustness.gyro_bias_rad_s = [0.02, 0.0, -0.01];
+    config.robustness.noise_seed = 7;
+    config.robustness.measurement_delay_ticks = 2;
+    let dir = TempDir::new("mcap-sensor");
+    adrc_sim::write_run_log(&config, Law::Adrc, &dir.log()).unwrap();
+    export(dir.path(), WITH_MCAP).unwrap();
+    let ticks = read_ticks(&dir.path().join("ticks.csv")).unwrap();
+    let read = read_mcap(&dir.path().join(MCAP_FILE));
+    check_structure(&read, ticks.len(), false, 0);
+    check_values(&read, &ticks, |i| simulated_ns(ticks[i].t_s));
+    // Each State the loop published, in tick order: its truth is the row's, its measurement
+    // what the controller was given.
+    let states: Vec<_> = common::samples(&config, Law::Adrc)
+        .into_iter()
+        .filter_map(|s| match s {
+            LoopSample::State(s) => Some(s),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(states.len(), ticks.len());
+    let mut apart = 0;
+    for (i, s) in states.iter().enumerate() {
+        let m = &read.messages["/state"][i].json;
+        assert_floats(&m["q"], &s.true_q, "true q");
+        assert_floats(&m["omega_rad_s"], &s.true_omega_rad_s, "true omega");
+        assert_floats(&m["measured_q"], &s.q, "measured q");
+        assert_floats(&m["measured_omega_rad_s"], &s.omega_rad_s, "measured omega");
+        apart += usize::from(s.omega_rad_s != s.true_omega_rad_s);
+    }
+    assert_eq!(
+        apart,
+        states.len(),
+        "a noisy, biased gyro never reads the truth"
+    );
 }
 
 /// A multi-process realtime log of `config` with a controller gap (no Torque for ticks

@@ -62,6 +62,13 @@ pub struct LiveRow {
     /// reports it: not a `ticks.csv` column (that file stays byte-identical to `sim`'s), but
     /// the MCAP export shows it beside the commanded one.
     pub applied_torque_nm: [f64; 3],
+    /// The q(k) and ω(k) `State(k)` gave the controller: its sensor's measurement, which a
+    /// `[robustness]` gyro noise, bias or delay sets apart from the truth in `record` (with the
+    /// ideal sensor of the defaults, the same bits). Not a `ticks.csv` column either; the MCAP
+    /// export shows it beside the truth.
+    pub measured_q: [f64; 4],
+    /// The measured ω(k), rad/s.
+    pub measured_omega_rad_s: [f64; 3],
 }
 
 /// A publisher's cumulative counter, summed over its restarts (a drop means it restarted).
@@ -659,6 +666,8 @@ impl Recorder {
             timing,
             has_torque: torque.is_some(),
             applied_torque_nm: s.applied_torque_nm,
+            measured_q: s.q,
+            measured_omega_rad_s: s.omega_rad_s,
         });
     }
 
