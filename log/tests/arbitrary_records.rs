@@ -63,6 +63,8 @@ fn sample() -> impl Strategy<Value = LoopSample> {
                 disturbance_nm: applied,
                 prev_loop_latency_ns: prev,
                 tick_lateness_ns: late,
+                true_q: q,
+                true_omega_rad_s: omega_rad_s,
             })
         });
     let torque = (
@@ -115,7 +117,7 @@ proptest! {
         let config = short_config(0.05);
         let dir = TempDir::new("arbitrary");
         common::write_log(&dir.log(), &config, &samples, |i| stamps[i]);
-        match export(dir.path(), Options { figures: false }) {
+        match export(dir.path(), Options { figures: false, mcap: false }) {
             Ok(done) => prop_assert!(done.log.dropped().is_none()),
             Err(ExportError::Replay(ReplayError::NoSamples { .. })) => {}
             // The recorder's arithmetic is checked: no record, however absurd, panics it.

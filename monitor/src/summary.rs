@@ -1,5 +1,6 @@
 //! The run summary (`summary.json`) and the checks accumulated over ticks.
 
+use adrc_common::attitude::error_angle_rad;
 use adrc_common::config::{Config, Law};
 use adrc_common::flags;
 use adrc_common::proposition2::{self, NotMet};
@@ -9,9 +10,18 @@ use crate::faults::Faults;
 use crate::ise::Ise;
 use crate::record::TickRecord;
 
-/// Latency percentiles, ns (multi-process runs only).
+/// Latency statistics, ns (multi-process runs only): cyclictest's min / mean / max beside
+/// HdrHistogram's percentiles.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LatencyNs {
+    /// Smallest value recorded, exact (not a histogram bucket); absent (0) in files written
+    /// before it was added.
+    #[serde(default)]
+    pub min: u64,
+    /// Mean of the values recorded, exact (their sum over their count, not the histogram's
+    /// bucketed mean); absent (0) in files written before it was added.
+    #[serde(default)]
+    pub mean: f64,
     /// Median.
     pub p50: u64,
     /// 99th percentile.
@@ -22,7 +32,8 @@ pub struct LatencyNs {
     /// files written before it was added.
     #[serde(default)]
     pub p9999: u64,
-    /// Maximum.
+    /// Maximum: the histogram's (the highest value of the largest value's bucket, at most
+    /// 0.1 % above the exact maximum at 3 significant digits), as in the `.hgrm` files.
     pub max: u64,
 }
 
@@ -199,7 +210,7 @@ impl SummaryBuilder {
         SummaryBuilder {
             law,
             period_s,
-            torque_limit_nm: config.vehicle.torque_limit_nm,
+            torque_limit_nm: config.torque_limit_nm(),
             ise: Ise::new(period_s),
             ticks: 0,
             last_qv_norm: f64::NAN,
@@ -219,10 +230,15 @@ impl SummaryBuilder {
     }
 
     /// Adds one tick; returns true when its commanded torque violates the bound Γ̄.
+    ///
+    /// The ISE (19)–(21) and |q̃_v| are of the true errors ([`TickRecord::true_errors`]): with
+    /// a sensor model the controller's own q̃ and ω_e are of its measurement; with the ideal
+    /// sensor both are the same bits.
     pub fn add(&mut self, r: &TickRecord) -> bool {
         self.ticks += 1;
-        self.ise.add(r.error_angle_rad(), &r.omega_e_rad_s);
-        self.last_qv_norm = r.q_err_vector_norm();
+        let (q_err, omega_e) = r.true_errors();
+        self.ise.add(error_angle_rad(&q_err), &omega_e.into());
+        self.last_qv_norm = q_err.imag().norm();
         if r.tick == self.half_second_tick {
             self.qv_at_half_second = Some(self.last_qv_norm);
         }
