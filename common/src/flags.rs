@@ -38,7 +38,8 @@ pub const SERVED_BY_B: u32 = 1 << 13;
 /// Torque: the estimate fed forward came from observer replica B.
 pub const ESTIMATE_FROM_B: u32 = 1 << 14;
 /// The bits that say which replica published or served, not what was computed: `ticks.csv`
-/// shows them in its `serving` column, not in `flags`, so that a failover changes nothing else.
+/// shows them in its `torque_from` and `estimate_from` columns (runs with a standby), not in
+/// `flags`, so that a failover changes nothing else.
 pub const REPLICA_BITS: u32 = REPLICA_B | SERVED_BY_B | ESTIMATE_FROM_B;
 
 /// The saturation bit of axis `i` (0-based).

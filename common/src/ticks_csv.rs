@@ -49,3 +49,15 @@ pub const COLUMNS: [&str; 36] = [
 pub fn header() -> String {
     COLUMNS.join(",")
 }
+
+/// The columns a run with a hot standby adds after [`COLUMNS`], one `a` or `b` each (empty when
+/// none): the controller replica whose `Torque(k)` the plant applied (`State(k+1)`'s
+/// `SERVED_BY_B`), and the observer replica whose estimate that torque used (its
+/// `ESTIMATE_FROM_B`). A run without a standby has neither: its file is `sim`'s, byte for byte.
+pub const STANDBY_COLUMNS: [&str; 2] = ["torque_from", "estimate_from"];
+
+/// The header line of a run with a standby: [`COLUMNS`], then [`STANDBY_COLUMNS`].
+#[must_use]
+pub fn standby_header() -> String {
+    format!("{},{}", header(), STANDBY_COLUMNS.join(","))
+}
