@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::Process;
+use super::{Process, ReplicaId};
 
 /// How a loss was seen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -13,6 +13,9 @@ pub enum How {
     DeadNode,
     /// The node is alive but the data stopped (frozen, too slow).
     Silent,
+    /// A replica's samples came but were rejected as non-finite (NaN/Inf: a replica that
+    /// computes garbage); hot standby only.
+    Corrupt,
 }
 
 impl How {
@@ -22,6 +25,7 @@ impl How {
         match self {
             How::DeadNode => "dead-node",
             How::Silent => "silent",
+            How::Corrupt => "corrupt",
         }
     }
 }
@@ -38,7 +42,7 @@ pub struct Episode {
     pub recovered_tick: Option<u64>,
     /// t of `recovered_tick`, s.
     pub recovered_t_s: Option<f64>,
-    /// `dead-node` or `silent`.
+    /// `dead-node`, `silent` or (a replica) `corrupt`.
     pub how: How,
     /// Wall time between the publication of the State of `lost_tick` (plant: of the last
     /// State before the loss) and that of `recovered_tick`, s; `null` when unknown.
@@ -83,6 +87,10 @@ pub struct Faults {
     pub degraded_ticks: u64,
     /// Rows without a torque (as the top-level field).
     pub ticks_without_torque: u64,
+    /// Runs with a hot standby: the episodes of each replica of the controller and the
+    /// observer (the roles' episodes above are then the loop losing the service).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub replicas: Option<ReplicaFaults>,
 }
 
 impl Faults {
@@ -94,6 +102,49 @@ impl Faults {
             Process::Controller => &self.controller,
             Process::Observer => &self.observer,
             Process::Monitor => &self.monitor,
+        }
+    }
+}
+
+/// The episodes of each replica, `faults.replicas` of `summary.json` (hot standby).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReplicaFaults {
+    /// Controller replica A (`controller`).
+    #[serde(rename = "controller-a")]
+    pub controller_a: RoleFaults,
+    /// Controller replica B (`controller-b`, the standby).
+    #[serde(rename = "controller-b")]
+    pub controller_b: RoleFaults,
+    /// Observer replica A (`observer`).
+    #[serde(rename = "observer-a")]
+    pub observer_a: RoleFaults,
+    /// Observer replica B (`observer-b`, the standby).
+    #[serde(rename = "observer-b")]
+    pub observer_b: RoleFaults,
+}
+
+impl ReplicaFaults {
+    /// The episodes of `replica`.
+    #[must_use]
+    pub fn replica(&self, replica: ReplicaId) -> &RoleFaults {
+        match replica.index() {
+            0 => &self.controller_a,
+            1 => &self.controller_b,
+            2 => &self.observer_a,
+            _ => &self.observer_b,
+        }
+    }
+
+    /// From the four, in the order of [`ReplicaId::ALL`].
+    #[must_use]
+    pub fn from_array(
+        [controller_a, controller_b, observer_a, observer_b]: [RoleFaults; 4],
+    ) -> Self {
+        ReplicaFaults {
+            controller_a,
+            controller_b,
+            observer_a,
+            observer_b,
         }
     }
 }

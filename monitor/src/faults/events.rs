@@ -2,15 +2,15 @@
 
 use std::fmt;
 
-use super::{How, Process};
+use super::{How, Process, Subject};
 
 /// What the monitor prints on stderr when it happens.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FaultEvent {
     /// A role was lost.
     Lost {
-        /// The role.
-        role: Process,
+        /// The role, or the replica.
+        who: Subject,
         /// First tick it failed.
         tick: u64,
         /// t of that tick, s.
@@ -20,15 +20,15 @@ pub enum FaultEvent {
     },
     /// A lost role's node was found dead after it had gone silent.
     NodeGone {
-        /// The role.
-        role: Process,
+        /// The role, or the replica.
+        who: Subject,
         /// The tick it was lost at.
         since_tick: u64,
     },
     /// A lost role works again.
     Recovered {
-        /// The role.
-        role: Process,
+        /// The role, or the replica.
+        who: Subject,
         /// First tick it worked again.
         tick: u64,
         /// t of that tick, s.
@@ -44,28 +44,24 @@ impl fmt::Display for FaultEvent {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             FaultEvent::Lost {
-                role,
+                who,
                 tick,
                 t_s,
                 how,
-            } => write!(
-                f,
-                "{role} lost at tick {tick} (t={t_s:.3}s, {})",
-                how.name()
-            ),
-            FaultEvent::NodeGone { role, since_tick } => {
-                write!(f, "{role} node is gone (lost since tick {since_tick})")
+            } => write!(f, "{who} lost at tick {tick} (t={t_s:.3}s, {})", how.name()),
+            FaultEvent::NodeGone { who, since_tick } => {
+                write!(f, "{who} node is gone (lost since tick {since_tick})")
             }
             FaultEvent::Recovered {
-                role,
+                who,
                 tick,
                 t_s,
                 after_ticks,
                 outage_s,
             } => {
-                write!(f, "{role} recovered at tick {tick} (t={t_s:.3}s)")?;
+                write!(f, "{who} recovered at tick {tick} (t={t_s:.3}s)")?;
                 match (after_ticks, outage_s) {
-                    (Some(n), Some(s)) if role == Process::Plant => {
+                    (Some(n), Some(s)) if who == Subject::Role(Process::Plant) => {
                         write!(f, " after {n} ticks, {s:.3} s without a State")
                     }
                     (Some(n), _) => write!(f, " after {n} ticks"),

@@ -38,6 +38,32 @@
 //!
 //! `restarts` counts the recoveries (for the plant this includes every new epoch).
 //!
+//! **Hot standby** (a run whose samples show a replica B, or whose liveness readings a standby
+//! node): each replica of the controller and the observer ([`ReplicaId`]: `controller-a`,
+//! `controller-b`, `observer-a`, `observer-b`) has episodes of its own, decided from its own
+//! samples ([`FaultDetector::on_replica_sample`]: the recorder says which were valid, i.e.
+//! finite and accepted or the other replica's copy of a tick recorded, and which were
+//! rejected as non-finite):
+//! * a replica is lost at the first tick of a run of at least [`LOSS_RUN_TICKS`] ticks without
+//!   a valid sample of its own, `how` = `corrupt` when every tick of that run had a sample of
+//!   it rejected as non-finite, `dead-node` when liveness found its node gone, else `silent`;
+//!   recovered at its first tick with a valid sample again (after its node is seen alive
+//!   again, if it was found dead);
+//! * the ticks are the rows' ticks; a tick is judged once it is settled: the replica's sample
+//!   for it came, or one for a later tick (a publisher's samples arrive in order), or the
+//!   recording is [`REPLICA_LAG_TICKS`] rows past it (a replica that far behind is out of sync
+//!   for its consumer anyway); what is unsettled at the end stays unjudged, so a standby a few
+//!   ticks behind when the run ends is not lost;
+//! * an observer replica is not judged on a tick whose predecessor has no torque (it had
+//!   nothing to turn into that tick's estimate), nor on a plant run's tick 0 (no estimate is
+//!   for it); a replica is judged only from its first valid sample on;
+//! * its node found dead is a loss at the newest tick (`dead-node`), as for a role.
+//!
+//! With a standby the role-level episodes mean the loop lost the service: the data rules above
+//! are unchanged (the rows show whichever replica served), and liveness loses the controller
+//! or the observer only when the nodes of all its replicas are dead; its `restarts` are its
+//! replicas'.
+//!
 //! The parts: the detector applying these rules ([`FaultDetector`], `detector.rs`); what it
 //! reports, the `faults` object of `summary.json` ([`Faults`], [`Episode`], `episodes.rs`);
 //! the lines printed as it happens ([`FaultEvent`], `events.rs`); and what a monitor hands
@@ -47,6 +73,7 @@ use std::fmt;
 
 use adrc_common::config::{Config, Law};
 use adrc_common::flags;
+use adrc_common::replica::{Replica, LATE_COPY_TICKS};
 
 mod detector;
 mod episodes;
@@ -56,9 +83,9 @@ mod record;
 mod tests;
 
 pub use detector::FaultDetector;
-pub use episodes::{Episode, Faults, How, RoleFaults, RunCounters};
+pub use episodes::{Episode, Faults, How, ReplicaFaults, RoleFaults, RunCounters};
 pub use events::FaultEvent;
-pub use record::{FaultRecord, RoleRecord};
+pub use record::{FaultRecord, ReplicaRecords, RoleRecord};
 
 /// Consecutive missed (controller) or degraded (observer) ticks that make a loss.
 pub const LOSS_RUN_TICKS: u64 = 3;
@@ -67,6 +94,10 @@ pub const LOSS_RUN_TICKS: u64 = 3;
 /// freeze) it restarts its schedule at the late tick; either way the observer's estimate for
 /// that tick may come late, which says nothing about the observer.
 pub const CATCH_UP_TICKS: u64 = 5;
+/// Rows after which a tick a replica has sent nothing for is judged missing (see the module
+/// documentation): the window in which its consumers still compare a late copy
+/// ([`LATE_COPY_TICKS`]).
+pub const REPLICA_LAG_TICKS: u64 = LATE_COPY_TICKS as u64;
 /// Wall time without a new State after which the plant is lost, ns.
 pub const PLANT_SILENCE_NS: u64 = 50_000_000;
 /// State flags that say the plant did not get the previous tick's torque in time.
@@ -123,6 +154,74 @@ impl Process {
 impl fmt::Display for Process {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+/// One replica of the controller or the observer (hot standby).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct ReplicaId {
+    /// [`Process::Controller`] or [`Process::Observer`].
+    pub role: Process,
+    /// Which of its replicas.
+    pub replica: Replica,
+}
+
+impl ReplicaId {
+    /// Every replica, in the order of `summary.json`.
+    pub const ALL: [ReplicaId; 4] = [
+        ReplicaId::new(Process::Controller, Replica::A),
+        ReplicaId::new(Process::Controller, Replica::B),
+        ReplicaId::new(Process::Observer, Replica::A),
+        ReplicaId::new(Process::Observer, Replica::B),
+    ];
+
+    /// Replica `replica` of `role` (the controller or the observer).
+    #[must_use]
+    pub const fn new(role: Process, replica: Replica) -> ReplicaId {
+        ReplicaId { role, replica }
+    }
+
+    /// Its name, e.g. `controller-a`.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match (self.role, self.replica) {
+            (Process::Observer, Replica::A) => "observer-a",
+            (Process::Observer, Replica::B) => "observer-b",
+            (_, Replica::A) => "controller-a",
+            (_, Replica::B) => "controller-b",
+        }
+    }
+
+    const fn index(self) -> usize {
+        let role = match self.role {
+            Process::Observer => 2,
+            _ => 0,
+        };
+        role + self.replica.index()
+    }
+}
+
+impl fmt::Display for ReplicaId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What a fault episode is about: a role, or one replica of a role with a standby.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Subject {
+    /// A role: the loop lost (or regained) its service.
+    Role(Process),
+    /// One replica of the controller or the observer.
+    Replica(ReplicaId),
+}
+
+impl fmt::Display for Subject {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Subject::Role(r) => r.fmt(f),
+            Subject::Replica(r) => r.fmt(f),
+        }
     }
 }
 

@@ -24,6 +24,40 @@ pub struct FaultRecord {
     pub monitor: RoleRecord,
     /// Epoch of the newest State seen.
     pub newest_epoch: Option<u64>,
+    /// Runs with a hot standby: each replica's record (absent in files of runs without one,
+    /// and in those written before replicas had episodes).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub replicas: Option<ReplicaRecords>,
+}
+
+/// Each replica's [`RoleRecord`] (hot standby), in the names of `summary.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReplicaRecords {
+    /// `controller-a`.
+    #[serde(rename = "controller-a")]
+    pub controller_a: RoleRecord,
+    /// `controller-b`.
+    #[serde(rename = "controller-b")]
+    pub controller_b: RoleRecord,
+    /// `observer-a`.
+    #[serde(rename = "observer-a")]
+    pub observer_a: RoleRecord,
+    /// `observer-b`.
+    #[serde(rename = "observer-b")]
+    pub observer_b: RoleRecord,
+}
+
+impl ReplicaRecords {
+    /// The four, in the order of [`super::ReplicaId::ALL`].
+    #[must_use]
+    pub fn to_array(&self) -> [&RoleRecord; 4] {
+        [
+            &self.controller_a,
+            &self.controller_b,
+            &self.observer_a,
+            &self.observer_b,
+        ]
+    }
 }
 
 /// One role of a [`FaultRecord`].

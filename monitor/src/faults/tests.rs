@@ -6,6 +6,7 @@ use adrc_common::sample::{Header, State};
 use adrc_ipc::service::{Liveness, NodeId};
 
 mod continuing;
+mod replicas;
 
 const EPOCH: u64 = 1_000;
 const MS: u64 = 1_000_000;
