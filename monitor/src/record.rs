@@ -91,6 +91,13 @@ impl TickRecord {
 
     /// Writes the record as one CSV line (with the newline).
     pub fn write_csv<W: Write>(&self, w: &mut W) -> io::Result<()> {
+        self.write_csv_fields(w)?;
+        writeln!(w)
+    }
+
+    /// Writes the record's fields as [`TickRecord::write_csv`] does, without the newline (a
+    /// run with a standby adds its columns after them).
+    pub fn write_csv_fields<W: Write>(&self, w: &mut W) -> io::Result<()> {
         write!(w, "{},{:?}", self.tick, self.t_s)?;
         let groups: [&[f64]; 10] = [
             &self.q,
@@ -113,7 +120,7 @@ impl TickRecord {
         for v in &self.zeta_nm {
             write!(w, ",{v:?}")?;
         }
-        writeln!(w)
+        Ok(())
     }
 
     /// Reads back one line written by [`TickRecord::write_csv`] (without the newline); `None`

@@ -3,9 +3,9 @@
 
 use adrc_ipc::service::Liveness;
 
-use crate::faults::{Faults, Process};
+use crate::faults::{Faults, Process, ReplicaId, RoleFaults};
 use crate::recorder::Recorder;
-use crate::summary::{LatencyNs, Summary};
+use crate::summary::{LatencyNs, ServedBy, Summary};
 
 /// µs with one decimal, e.g. `12.3us`.
 fn us(ns: u64) -> String {
@@ -29,7 +29,9 @@ fn percentiles(l: Option<LatencyNs>) -> String {
 /// p99=40.1us max=210.0us misses=0 violations=0 rejected=0 lost=0 noise: steal 0, ivcs 21.3k,
 /// noisy 2/60 alive: plant controller observer`; `noise` is the noise record's part
 /// ([`crate::noise::analysis::status_part`]; left out when empty), `alive` lists the live
-/// processes. While processes are lost it ends with e.g. `LOST: controller since tick 3000`.
+/// processes. With a standby `serving: controller b, observer a` (who served the last row)
+/// comes before `alive`. While processes (or replicas) are lost it ends with e.g.
+/// `LOST: controller since tick 3000`.
 #[must_use]
 pub fn status_line(rec: &Recorder, rows_per_s: f64, alive: &str, noise: &str) -> String {
     let s = rec.summary();
@@ -51,11 +53,17 @@ pub fn status_line(rec: &Recorder, rows_per_s: f64, alive: &str, noise: &str) ->
     } else {
         "-".to_string()
     };
-    let lost: Vec<String> = rec
-        .faults()
+    let faults = rec.faults();
+    let lost: Vec<String> = faults
         .lost()
         .iter()
         .map(|(role, k)| format!("{role} since tick {k}"))
+        .chain(
+            faults
+                .lost_replicas()
+                .iter()
+                .map(|(r, k)| format!("{r} since tick {k}")),
+        )
         .collect();
     let lost = if lost.is_empty() {
         String::new()
@@ -67,9 +75,16 @@ pub fn status_line(rec: &Recorder, rows_per_s: f64, alive: &str, noise: &str) ->
     } else {
         format!(" {noise}")
     };
+    let serving = if rec.has_standby() {
+        let (c, o) = rec.serving();
+        let letter = |r: Option<adrc_common::replica::Replica>| r.map_or("-", |r| r.letter());
+        format!(" serving: controller {}, observer {}", letter(c), letter(o))
+    } else {
+        String::new()
+    };
     format!(
         "t={t} tick={tick} rate={rows_per_s:.0}/s {lat} misses={} violations={}{applied} \
-         rejected={} lost={}{noise} alive: {alive}{lost}",
+         rejected={} lost={}{noise}{serving} alive: {alive}{lost}",
         s.deadline_misses,
         s.torque_bound_violations,
         s.rejected_samples,
@@ -77,12 +92,17 @@ pub fn status_line(rec: &Recorder, rows_per_s: f64, alive: &str, noise: &str) ->
     )
 }
 
-/// The end-of-run report's lines on faults: one per process that was lost, e.g.
-/// `  controller lost 1x: ticks 3000-3412 (silent)`; empty when none was.
+/// The end-of-run report's lines on faults: one per process (and, with a standby, replica)
+/// that was lost, e.g. `  controller lost 1x: ticks 3000-3412 (silent)`; empty when none was.
 fn fault_lines(faults: &Faults) -> String {
+    let roles = Process::ALL.map(|r| (r.name(), faults.role(r)));
+    let replicas: Vec<(&str, &RoleFaults)> = faults
+        .replicas
+        .as_ref()
+        .map(|rf| ReplicaId::ALL.map(|r| (r.name(), rf.replica(r))).to_vec())
+        .unwrap_or_default();
     let mut out = String::new();
-    for role in Process::ALL {
-        let f = faults.role(role);
+    for (name, f) in roles.into_iter().chain(replicas) {
         if f.episodes.is_empty() {
             continue;
         }
@@ -98,7 +118,7 @@ fn fault_lines(faults: &Faults) -> String {
             .collect();
         out += &format!(
             "  {:<15} lost {}x, recovered {}x, restarted {}x: {}\n",
-            role.name(),
+            name,
             f.episodes.len(),
             f.recoveries,
             f.restarts,
@@ -165,6 +185,22 @@ pub fn report(s: &Summary) -> String {
     if let Some(n) = &s.noise {
         out += &crate::noise::analysis::report_lines(n);
     }
+    if let Some(sb) = &s.standby {
+        let part = |name: &str, b: &ServedBy| {
+            format!(
+                "{name} a {} ticks, b {}, {} failover(s), {} at the end",
+                b.ticks_a,
+                b.ticks_b,
+                b.failovers,
+                b.serving.map_or("none", |r| r.letter())
+            )
+        };
+        out += &format!(
+            "  standby         {}; {}\n",
+            part("controller", &sb.controller),
+            part("observer", &sb.observer)
+        );
+    }
     if let Some(f) = &s.faults {
         out += &fault_lines(f);
     }
@@ -180,7 +216,9 @@ pub fn alive_names(alive: &Result<Liveness, String>) -> String {
             let up = [
                 ("plant", l.plant),
                 ("controller", l.controller),
+                ("controller-b", l.standby[0]),
                 ("observer", l.observer),
+                ("observer-b", l.standby[1]),
             ];
             let names: Vec<&str> = up.iter().filter(|u| u.1).map(|u| u.0).collect();
             if names.is_empty() {
@@ -353,6 +391,53 @@ mod tests {
     }
 
     #[test]
+    fn with_a_standby_the_status_says_who_serves_and_the_report_who_served() {
+        use adrc_common::replica::Replica;
+        let c = Config::default();
+        let mut r = Recorder::new(&c);
+        for k in 0..60 {
+            let mut s = state(EPOCH, k);
+            if k > 20 {
+                s.header.flags |= flags::SERVED_BY_B;
+            }
+            r.on_state(s);
+            let mut a = torque(EPOCH, k);
+            if k >= 20 {
+                a.torque_nm[0] = f64::NAN;
+            }
+            let mut b = torque(EPOCH, k);
+            b.header.flags |= Replica::B.flag();
+            r.on_torque(a);
+            r.on_torque(b);
+            r.poll();
+        }
+        let line = status_line(&r, 1000.0, "plant", "");
+        assert!(
+            line.ends_with(
+                "serving: controller b, observer a alive: plant LOST: controller-a since tick 20"
+            ),
+            "{line}"
+        );
+        r.finish();
+        let text = report(&r.summary());
+        for want in [
+            "  standby         controller a 20 ticks, b 39, 1 failover(s), b at the end; \
+             observer a 59 ticks, b 0, 0 failover(s), a at the end\n",
+            "  controller-a    lost 1x, recovered 0x, restarted 0x: ticks 20-not recovered \
+             (corrupt)\n",
+        ] {
+            assert!(text.contains(want), "{want:?} not in\n{text}");
+        }
+        assert!(!text.contains("  controller      lost"), "{text}");
+        // Without a standby: neither.
+        let mut r = Recorder::new(&c);
+        r.on_state(state(EPOCH, 0));
+        r.poll();
+        assert!(!status_line(&r, 1000.0, "plant", "").contains("serving"));
+        assert!(!report(&r.summary()).contains("standby"));
+    }
+
+    #[test]
     fn the_alive_list_names_the_loop_processes_up() {
         let l = Liveness {
             plant: true,
@@ -362,6 +447,11 @@ mod tests {
             ..Liveness::default()
         };
         assert_eq!(alive_names(&Ok(l)), "plant observer");
+        let standby = Liveness {
+            standby: [true, false],
+            ..l
+        };
+        assert_eq!(alive_names(&Ok(standby)), "plant controller-b observer");
         let none = Liveness {
             plant: false,
             controller: false,

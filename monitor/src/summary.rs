@@ -3,6 +3,7 @@
 use adrc_common::config::{Config, Law};
 use adrc_common::flags;
 use adrc_common::proposition2::{self, NotMet};
+use adrc_common::replica::Replica;
 use serde::{Deserialize, Serialize};
 
 use crate::faults::Faults;
@@ -105,6 +106,10 @@ pub struct Summary {
     /// ([`crate::end_to_end`]).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub end_to_end_ns: Option<crate::end_to_end::EndToEndNs>,
+    /// Runs with a hot standby: which replica of the controller and of the observer served,
+    /// from the rows (`ticks.csv`'s `torque_from`, `estimate_from`).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub standby: Option<StandbySummary>,
     /// Losses and recoveries of each process, and the run's fault counters.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub faults: Option<Faults>,
@@ -112,6 +117,45 @@ pub struct Summary {
     /// over the run's ticks); left out when the run directory has no record.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub noise: Option<crate::noise::analysis::NoiseSummary>,
+}
+
+/// Who served the controller and the observer in a run with a hot standby (`standby`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct StandbySummary {
+    /// The controller replica whose torque the plant applied.
+    pub controller: ServedBy,
+    /// The observer replica whose estimate the applied torque used.
+    pub observer: ServedBy,
+}
+
+/// Who served one role, tick by tick ([`StandbySummary`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ServedBy {
+    /// Ticks served by replica a.
+    pub ticks_a: u64,
+    /// Ticks served by replica b.
+    pub ticks_b: u64,
+    /// Switches of who served, from one served tick to the next.
+    pub failovers: u64,
+    /// The replica that served the last served tick (`null`: none did).
+    pub serving: Option<Replica>,
+}
+
+impl ServedBy {
+    /// One more row, served by `by` (none: nothing served it, which neither counts nor switches).
+    pub fn add(&mut self, by: Option<Replica>) {
+        let Some(r) = by else {
+            return;
+        };
+        match r {
+            Replica::A => self.ticks_a += 1,
+            Replica::B => self.ticks_b += 1,
+        }
+        if self.serving.is_some_and(|s| s != r) {
+            self.failovers += 1;
+        }
+        self.serving = Some(r);
+    }
 }
 
 /// Rejected samples by the process that rejected them.
@@ -325,6 +369,7 @@ impl SummaryBuilder {
             rejected_by: None,
             timing_ns: None,
             end_to_end_ns: None,
+            standby: None,
             faults: None,
             noise: None,
         }
@@ -395,6 +440,7 @@ mod tests {
             "rejected_by",
             "timing_ns",
             "end_to_end_ns",
+            "standby",
             "faults",
             "noise",
         ] {

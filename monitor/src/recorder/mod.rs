@@ -13,6 +13,11 @@
 //! * a newer epoch (the plant restarted) first finishes every row of the old one, then continues
 //!   with the new epoch's ticks (restarting from 0), counted in `plant_restarts`.
 //!
+//! * with a hot standby both controllers' `Torque(k)` may come: the row takes the one the plant
+//!   applied (`State(k+1)`'s `SERVED_BY_B`), and says so ([`LiveRow::torque_from`], and the
+//!   observer replica whose estimate it used, [`LiveRow::estimate_from`]); the other copy is
+//!   dropped uncounted, as is a copy of a tick already written.
+//!
 //! Rows are decided in [`Recorder::poll`], to be called after each complete drain of the three
 //! queues in the order State, Torque, Estimate: a Torque the plant used was published before the
 //! next State and an Estimate the controller used before its Torque, so everything a row needs
@@ -23,15 +28,15 @@ use std::collections::{BTreeMap, VecDeque};
 use adrc_common::config::{Config, Law, Mode};
 use adrc_common::flags;
 use adrc_common::gate::{Rejection, TickGate, Verdict};
-use adrc_common::replica::{FirstCopy, Replicated};
+use adrc_common::replica::{FirstCopy, Replica, Replicated};
 use adrc_common::sample::{Estimate, State, Torque};
 
 use crate::end_to_end::Arrival;
-use crate::faults::{FaultDetector, FaultEvent, RowObs, RunCounters};
+use crate::faults::{FaultDetector, FaultEvent, Process, ReplicaId, RowObs, RunCounters};
 use crate::handover::{self, Handover};
 use crate::histograms::Histograms;
 use crate::record::{record_without_torque, TickRecord};
-use crate::summary::{RejectedBy, Summary, SummaryBuilder, TimingNs};
+use crate::summary::{RejectedBy, ServedBy, StandbySummary, Summary, SummaryBuilder, TimingNs};
 use crate::timing::TimingRow;
 
 #[cfg(test)]
@@ -58,6 +63,46 @@ pub struct LiveRow {
     pub timing: TimingRow,
     /// False when `Torque(k)` never came.
     pub has_torque: bool,
+    /// The controller replica whose `Torque(k)` the plant applied (`State(k+1)`'s
+    /// `SERVED_BY_B`); `None` when the row has no torque, the plant applied none (it missed
+    /// it) or no `State(k+1)` tells.
+    pub torque_from: Option<Replica>,
+    /// The observer replica whose estimate that torque used (its `ESTIMATE_FROM_B`); `None`
+    /// without an applied torque or when it used no estimate.
+    pub estimate_from: Option<Replica>,
+}
+
+/// State flags that say the plant applied no fresh `Torque(k)` over tick k.
+const NOT_APPLIED: u32 = flags::DEADLINE_MISSED | flags::TORQUE_HELD | flags::FAILSAFE;
+
+/// The copies of one tick's `Torque` that reached the monitor: one per controller replica.
+#[derive(Debug, Clone, Copy)]
+struct Copies {
+    /// The replica whose copy came (and was accepted) first.
+    first: Replica,
+    of: [Option<Torque>; 2],
+}
+
+impl Copies {
+    fn new(t: Torque) -> Copies {
+        let mut of = [None, None];
+        of[t.replica().index()] = Some(t);
+        Copies {
+            first: t.replica(),
+            of,
+        }
+    }
+
+    fn first(&self) -> &Torque {
+        self.of[self.first.index()]
+            .as_ref()
+            .expect("the first copy is kept")
+    }
+
+    /// `replica`'s copy, if it came.
+    fn of(&self, replica: Replica) -> Option<&Torque> {
+        self.of[replica.index()].as_ref()
+    }
 }
 
 /// A publisher's cumulative counter, summed over its restarts (a drop means it restarted).
@@ -123,7 +168,7 @@ pub struct Recorder {
     pending: VecDeque<State>,
     /// Newest State tick of `epoch`.
     newest_tick: Option<u64>,
-    torques: BTreeMap<(u64, u64), Torque>,
+    torques: BTreeMap<(u64, u64), Copies>,
     /// (epoch, tick) → publish_ns of the Estimates.
     estimates: BTreeMap<(u64, u64), u64>,
     ready: Vec<LiveRow>,
@@ -143,6 +188,10 @@ pub struct Recorder {
     end_of_run_seen: bool,
     end_of_run_written: bool,
     faults: FaultDetector,
+    /// The log holds a sample of a replica B or a State that B served: the run has a standby.
+    standby: bool,
+    /// Who served the rows so far: the controller, the observer.
+    served: [ServedBy; 2],
 }
 
 impl Recorder {
@@ -184,6 +233,8 @@ impl Recorder {
             end_of_run_seen: false,
             end_of_run_written: false,
             faults: FaultDetector::new(config),
+            standby: false,
+            served: [ServedBy::default(); 2],
         }
     }
 
@@ -197,6 +248,9 @@ impl Recorder {
     /// Takes one `State`.
     pub fn on_state(&mut self, s: State) -> Verdict {
         let h = s.header;
+        if h.flags & flags::SERVED_BY_B != 0 {
+            self.standby_seen();
+        }
         let verdict = self.state_gate.admit(h.epoch, h.tick, s.is_finite());
         match verdict {
             Verdict::Reject(_) => return verdict,
@@ -245,19 +299,31 @@ impl Recorder {
     /// Takes one `Torque`.
     pub fn on_torque(&mut self, t: Torque) -> Verdict {
         let h = t.header;
-        // A standby controller's copy of a tick already recorded: the same bits when the two
-        // are in sync, and the plant says which one it applied (docs/design.md, Hot standby).
-        let rejected = &mut self.controller_rejected[t.replica().index()];
+        let r = t.replica();
+        if r == Replica::B {
+            self.standby_seen();
+        }
+        let who = ReplicaId::new(Process::Controller, r);
+        // A standby controller's copy of a tick already taken: the same bits when the two are
+        // in sync, and the plant says which one it applied (docs/design.md, Hot standby). Kept
+        // beside the first while its row is not written, dropped uncounted after.
         if self.torque_copies.is_other_copy(&t) {
-            rejected.update(h.rejected_samples);
+            self.controller_rejected[r.index()].update(h.rejected_samples);
+            self.faults.on_replica_sample(who, h.epoch, h.tick, true);
+            if let Some(c) = self.torques.get_mut(&(h.epoch, h.tick)) {
+                c.of[r.index()].get_or_insert(t);
+            }
             return Verdict::Accept;
         }
         let verdict = self.torque_gate.admit(h.epoch, h.tick, t.is_finite());
-        if let Verdict::Reject(_) = verdict {
+        if let Verdict::Reject(why) = verdict {
+            if why == Rejection::NonFinite {
+                self.faults.on_replica_sample(who, h.epoch, h.tick, false);
+            }
             return verdict;
         }
         self.torque_copies.taken(&t);
-        self.controller_rejected[t.replica().index()].update(h.rejected_samples);
+        self.controller_rejected[r.index()].update(h.rejected_samples);
 
         if !self.law_known {
             self.law_known = true;
@@ -270,6 +336,7 @@ impl Recorder {
             self.extra_rejected += 1;
             return Verdict::Reject(Rejection::StaleEpoch);
         }
+        self.faults.on_replica_sample(who, h.epoch, h.tick, true);
         let written = self
             .last_written
             .is_some_and(|(e, k)| e == h.epoch && h.tick <= k);
@@ -283,10 +350,10 @@ impl Recorder {
         if written || state_lost {
             self.discard_torque(&t);
         } else {
-            self.torques.insert((h.epoch, h.tick), t);
+            self.torques.insert((h.epoch, h.tick), Copies::new(t));
             if self.torques.len() > MAX_PENDING_TORQUES {
                 if let Some((_, old)) = self.torques.pop_first() {
-                    self.discard_torque(&old);
+                    self.discard_torque(old.first());
                 }
             }
         }
@@ -296,27 +363,59 @@ impl Recorder {
     /// Takes one `Estimate`.
     pub fn on_estimate(&mut self, e: Estimate) -> Verdict {
         let h = e.header;
+        let r = e.replica();
+        if r == Replica::B {
+            self.standby_seen();
+        }
+        let who = ReplicaId::new(Process::Observer, r);
         if self.estimate_copies.is_other_copy(&e) {
-            self.observer_rejected[e.replica().index()].update(h.rejected_samples);
+            self.observer_rejected[r.index()].update(h.rejected_samples);
+            self.faults.on_replica_sample(who, h.epoch, h.tick, true);
             return Verdict::Accept;
         }
         let verdict = self.estimate_gate.admit(h.epoch, h.tick, e.is_finite());
-        if let Verdict::Reject(_) = verdict {
+        if let Verdict::Reject(why) = verdict {
+            if why == Rejection::NonFinite {
+                self.faults.on_replica_sample(who, h.epoch, h.tick, false);
+            }
             return verdict;
         }
         self.estimate_copies.taken(&e);
-        self.observer_rejected[e.replica().index()].update(h.rejected_samples);
+        self.observer_rejected[r.index()].update(h.rejected_samples);
 
         if self.epoch.is_some_and(|ep| h.epoch < ep) {
             self.extra_rejected += 1;
             return Verdict::Reject(Rejection::StaleEpoch);
         }
+        self.faults.on_replica_sample(who, h.epoch, h.tick, true);
         self.hist.observer_compute.record(e.compute_ns);
         self.estimates.insert((h.epoch, h.tick), h.publish_ns);
         if self.estimates.len() > MAX_ESTIMATES {
             self.estimates.pop_first();
         }
         verdict
+    }
+
+    /// The run has a standby (from now on the summary says who served).
+    fn standby_seen(&mut self) {
+        if !self.standby {
+            self.standby = true;
+            self.faults.standby_seen();
+        }
+    }
+
+    /// Whether the run has a standby: a sample of a replica B, or a State saying B served,
+    /// has come. `ticks.csv` then has the `torque_from` and `estimate_from` columns.
+    #[must_use]
+    pub fn has_standby(&self) -> bool {
+        self.standby
+    }
+
+    /// Who served the last row that was served: the controller replica, the observer
+    /// replica (`None` before any).
+    #[must_use]
+    pub fn serving(&self) -> (Option<Replica>, Option<Replica>) {
+        (self.served[0].serving, self.served[1].serving)
     }
 
     /// A monitor continuing a run whose log ends at tick `last_tick`: the ticks between
@@ -398,8 +497,8 @@ impl Recorder {
     pub fn finish(&mut self) -> Vec<LiveRow> {
         self.finish_epoch();
         self.faults.finish();
-        for t in std::mem::take(&mut self.torques).into_values() {
-            self.discard_torque(&t);
+        for c in std::mem::take(&mut self.torques).into_values() {
+            self.discard_torque(c.first());
         }
         std::mem::take(&mut self.ready)
     }
@@ -501,6 +600,10 @@ impl Recorder {
             tick_lateness: h.tick_lateness.percentiles(),
         });
         s.end_to_end_ns = h.end_to_end.summary();
+        s.standby = self.standby.then_some(StandbySummary {
+            controller: self.served[0],
+            observer: self.served[1],
+        });
         s.faults = Some(self.faults.faults(RunCounters {
             deadline_misses: s.deadline_misses,
             failsafe_ticks: s.failsafe_ticks,
@@ -558,12 +661,23 @@ impl Recorder {
             return;
         };
         let (epoch, k) = (s.header.epoch, s.header.tick);
-        // State(k+1) reports how Torque(k) reached the plant: its loop latency, or 0 for a miss.
-        let next = self
+        // State(k+1) reports how Torque(k) reached the plant: its loop latency, or 0 for a miss,
+        // and (with a standby) whose it applied.
+        let next_state = self
             .pending
             .front()
             .filter(|n| Some(n.header.tick) == k.checked_add(1))
-            .map(|n| n.prev_loop_latency_ns);
+            .copied();
+        let next = next_state.map(|n| n.prev_loop_latency_ns);
+        let applied = next_state
+            .filter(|n| n.header.flags & NOT_APPLIED == 0)
+            .map(|n| {
+                if n.header.flags & flags::SERVED_BY_B != 0 {
+                    Replica::B
+                } else {
+                    Replica::A
+                }
+            });
         let loop_latency_ns = next.filter(|&l| l > 0);
         let plant_receive_ns = loop_latency_ns.map(|l| s.header.publish_ns.saturating_add(l));
         let mut timing = TimingRow {
@@ -574,7 +688,27 @@ impl Recorder {
             tick_lateness_ns: s.tick_lateness_ns,
             ..TimingRow::default()
         };
-        let torque = self.torques.remove(&(epoch, k));
+        let copies = self.torques.remove(&(epoch, k));
+        // The copy the plant applied; else (no State(k+1) tells) that of the replica that served
+        // last, as the plant prefers it; else the first.
+        let torque = copies.map(|c| {
+            *applied
+                .or(self.served[0].serving)
+                .and_then(|r| c.of(r))
+                .unwrap_or(c.first())
+        });
+        let torque_from = applied.filter(|_| torque.is_some());
+        let estimate_from = torque
+            .filter(|t| torque_from.is_some() && t.estimate_tick != u64::MAX)
+            .map(|t| {
+                if t.header.flags & flags::ESTIMATE_FROM_B != 0 {
+                    Replica::B
+                } else {
+                    Replica::A
+                }
+            });
+        self.served[0].add(torque_from);
+        self.served[1].add(estimate_from);
         let record = match &torque {
             Some(t) => {
                 let mut r = TickRecord::new(&self.config, &s, t);
@@ -619,8 +753,8 @@ impl Recorder {
         // Torques older than this row can no longer join one.
         while let Some(entry) = self.torques.first_entry() {
             if *entry.key() < (epoch, k) {
-                let t = entry.remove();
-                self.discard_torque(&t);
+                let c = entry.remove();
+                self.discard_torque(c.first());
             } else {
                 break;
             }
@@ -644,6 +778,8 @@ impl Recorder {
             record,
             timing,
             has_torque: torque.is_some(),
+            torque_from,
+            estimate_from,
         });
     }
 
