@@ -2,7 +2,8 @@
 //! monitor's runs (it runs `adrc-log export` at the end) and for `sim` (in-process) alike.
 //!
 //! From the replay ([`crate::replay`]) it writes, each atomically (temporary file + rename):
-//! * `ticks.csv`: every row ([`crate::ticks_csv`]);
+//! * `ticks.csv`: every row ([`crate::ticks_csv`]), with the columns that say which replica
+//!   served when the log shows a hot standby;
 //! * `timing.csv` and the `.hgrm` latency histograms — multi-process logs only: an in-process
 //!   log ([`Origin::InProcess`], every receive stamp 0) has no timing to show;
 //! * `summary.json`: [`Recorder::summary`](adrc_monitor::recorder::Recorder::summary), except
@@ -35,7 +36,7 @@ use adrc_monitor::summary::Summary;
 use crate::figures::figure_run;
 use crate::files::{write_atomically, WriteError};
 use crate::replay::{replay, LogEnd, Origin, Replay, ReplayError, RUN_LOG_FILE};
-use crate::ticks_csv::{write_ticks, TICKS_FILE};
+use crate::ticks_csv::{write_rows, TICKS_FILE};
 use crate::timing_csv::{write_timing, TIMING_FILE};
 
 /// What to write besides the data files.
@@ -99,7 +100,8 @@ pub fn export(dir: &Path, options: Options) -> Result<Export, ExportError> {
     let (summary, mut warnings) = summarise(dir, &replay);
     let mut files = Vec::new();
     let ticks = dir.join(TICKS_FILE);
-    write_ticks(&ticks, replay.rows.iter().map(|r| &r.record))?;
+    // The standby columns for the whole file or not at all, as the whole log says.
+    write_rows(&ticks, &replay.rows, replay.recorder.has_standby())?;
     files.push(ticks);
     if replay.origin == Origin::MultiProcess {
         let timing = dir.join(TIMING_FILE);

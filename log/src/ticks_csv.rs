@@ -4,16 +4,25 @@
 //! [`TickRecord`] in its own text form (`TickRecord::write_csv`, floats in shortest
 //! round-trip form, so a row reads back bit for bit).
 //!
+//! A run with a hot standby adds two columns at the end of each row
+//! (`adrc_common::ticks_csv::STANDBY_COLUMNS`: `torque_from`, `estimate_from`, each `a`, `b` or
+//! empty); whether a file has them is decided once, for the whole file, by whether the run log
+//! shows a standby ([`Recorder::has_standby`](adrc_monitor::recorder::Recorder::has_standby)),
+//! so a run without one writes `sim`'s bytes.
+//!
 //! The reader reads exactly what the writer writes and refuses anything else, naming the
 //! line: the header line first and only once, then complete rows of the 36 columns (each a
-//! number of its column's type), every line ending with a newline. A file cut short by a
-//! killed writer, edited by hand or from another layout is an error, not a partial read.
+//! number of its column's type; 38 after the standby header, the last two `a`, `b` or empty),
+//! every line ending with a newline. A file cut short by a killed writer, edited by hand or
+//! from another layout is an error, not a partial read.
 
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
-use adrc_common::ticks_csv::{header, COLUMNS};
+use adrc_common::replica::Replica;
+use adrc_common::ticks_csv::{header, standby_header, COLUMNS, STANDBY_COLUMNS};
 use adrc_monitor::record::TickRecord;
+use adrc_monitor::recorder::LiveRow;
 
 use crate::files::{write_atomically, WriteError};
 
@@ -47,6 +56,37 @@ pub fn write_ticks_to<'a, W: Write>(
     Ok(())
 }
 
+/// Writes `rows` as the `ticks.csv` at `path`, atomically: with the standby columns when
+/// `standby` (the run has a standby), else exactly as [`write_ticks`].
+///
+/// # Errors
+/// [`WriteError`] naming the file.
+pub fn write_rows(path: &Path, rows: &[LiveRow], standby: bool) -> Result<(), WriteError> {
+    write_atomically(path, |w| write_rows_to(w, rows, standby))
+}
+
+/// Writes the header and `rows` to `out` (what [`write_rows`] puts in the file).
+///
+/// # Errors
+/// `out`'s.
+pub fn write_rows_to<W: Write>(out: &mut W, rows: &[LiveRow], standby: bool) -> io::Result<()> {
+    if !standby {
+        return write_ticks_to(out, rows.iter().map(|r| &r.record));
+    }
+    writeln!(out, "{}", standby_header())?;
+    let letter = |r: Option<Replica>| r.map_or("", Replica::letter);
+    for r in rows {
+        r.record.write_csv_fields(out)?;
+        writeln!(
+            out,
+            ",{},{}",
+            letter(r.torque_from),
+            letter(r.estimate_from)
+        )?;
+    }
+    Ok(())
+}
+
 /// What is wrong with one line of a `ticks.csv`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum LineProblem {
@@ -75,9 +115,12 @@ pub enum LineProblem {
 impl std::fmt::Display for LineProblem {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            LineProblem::Columns { found } => {
-                write!(f, "{found} fields, expected {}", COLUMNS.len())
-            }
+            LineProblem::Columns { found } => write!(
+                f,
+                "{found} fields, expected {} ({} after the standby header)",
+                COLUMNS.len(),
+                COLUMNS.len() + STANDBY_COLUMNS.len()
+            ),
             LineProblem::BadValue {
                 column,
                 position,
@@ -114,7 +157,8 @@ pub enum ReadError {
         /// The file.
         path: PathBuf,
     },
-    /// Line 1 is not the header of `adrc_common::ticks_csv`.
+    /// Line 1 is not a header of `adrc_common::ticks_csv` (with or without the standby
+    /// columns).
     #[error("{}: line 1 is not the ticks.csv header: {problem}", path.display())]
     Header {
         /// The file.
@@ -172,7 +216,8 @@ pub fn parse_ticks(bytes: &[u8], path: &Path) -> Result<Vec<TickRecord>, ReadErr
     let complete = text.ends_with('\n');
     let lines: Vec<&str> = text.split_terminator('\n').collect();
     let last = lines.len();
-    let expected_header = header();
+    let standby = lines[0] == standby_header();
+    let expected_header = if standby { standby_header() } else { header() };
     let check_complete = |line: usize| {
         if line == last && !complete {
             Err(line_error(line, LineProblem::NoNewline))
@@ -191,26 +236,30 @@ pub fn parse_ticks(bytes: &[u8], path: &Path) -> Result<Vec<TickRecord>, ReadErr
     for (i, text) in lines.iter().enumerate().skip(1) {
         let line = i + 1;
         check_complete(line)?;
-        if *text == expected_header {
+        if *text == header() || *text == standby_header() {
             return Err(line_error(line, LineProblem::SecondHeader));
         }
-        records.push(parse_row(text).map_err(|p| line_error(line, p))?);
+        records.push(parse_row(text, standby).map_err(|p| line_error(line, p))?);
     }
     Ok(records)
 }
 
-/// One data line as a record, or what is wrong with it.
-fn parse_row(line: &str) -> Result<TickRecord, LineProblem> {
+/// One data line as a record (of a file with the standby columns when `standby`), or what is
+/// wrong with it.
+fn parse_row(line: &str, standby: bool) -> Result<TickRecord, LineProblem> {
     let fields: Vec<&str> = line.split(',').collect();
-    if fields.len() != COLUMNS.len() {
+    let extra = if standby { STANDBY_COLUMNS.len() } else { 0 };
+    if fields.len() != COLUMNS.len() + extra {
         return Err(LineProblem::Columns {
             found: fields.len(),
         });
     }
-    for (i, (field, column)) in fields.iter().zip(COLUMNS).enumerate() {
+    let columns = COLUMNS.iter().chain(&STANDBY_COLUMNS[..extra]);
+    for (i, (field, &column)) in fields.iter().zip(columns).enumerate() {
         let ok = match column {
             "tick" => field.parse::<u64>().is_ok(),
             "flags" => field.parse::<u32>().is_ok(),
+            "torque_from" | "estimate_from" => matches!(*field, "" | "a" | "b"),
             _ => field.parse::<f64>().is_ok(),
         };
         if !ok {
@@ -223,7 +272,12 @@ fn parse_row(line: &str) -> Result<TickRecord, LineProblem> {
     }
     // Every field is well formed, so this reads it; were the two ever to disagree, the row is
     // still refused rather than misread.
-    TickRecord::parse_csv(line).ok_or(LineProblem::Columns {
+    let signals = if standby {
+        &line[..line.len() - fields[COLUMNS.len()..].join(",").len() - 1]
+    } else {
+        line
+    };
+    TickRecord::parse_csv(signals).ok_or(LineProblem::Columns {
         found: fields.len(),
     })
 }
@@ -233,6 +287,7 @@ fn expected(column: &str) -> &'static str {
     match column {
         "tick" => "a non-negative integer (u64)",
         "flags" => "a non-negative integer (u32)",
+        "torque_from" | "estimate_from" => "`a`, `b` or empty",
         _ => "a floating-point number",
     }
 }
@@ -248,7 +303,13 @@ fn header_problem(found: &str) -> String {
     {
         return format!("column {} is `{got}`, expected `{want}`", i + 1);
     }
-    format!("{} columns, expected {}", names.len(), COLUMNS.len())
+    format!(
+        "{} columns, expected {} (or {} ending {})",
+        names.len(),
+        COLUMNS.len(),
+        COLUMNS.len() + STANDBY_COLUMNS.len(),
+        STANDBY_COLUMNS.join(",")
+    )
 }
 
 #[cfg(test)]
@@ -261,8 +322,14 @@ mod tests {
             header_problem("tick,t,q1"),
             "column 3 is `q1`, expected `q0`"
         );
-        assert_eq!(header_problem("tick,t"), "2 columns, expected 36");
+        assert_eq!(
+            header_problem("tick,t"),
+            "2 columns, expected 36 (or 38 ending torque_from,estimate_from)"
+        );
         let extra = header() + ",extra";
-        assert_eq!(header_problem(&extra), "37 columns, expected 36");
+        assert_eq!(
+            header_problem(&extra),
+            "37 columns, expected 36 (or 38 ending torque_from,estimate_from)"
+        );
     }
 }

@@ -293,3 +293,98 @@ fn the_export_puts_the_noise_record_over_the_ticks_into_the_summary() {
     assert_eq!(written["noise"]["slow_ticks"]["in_noisy_intervals"], 1);
     assert_eq!(written["noise"]["roles"]["plant"]["cpus"][0], 0);
 }
+
+/// A run with a hot standby: both controllers' Torques and both observers' Estimates reach the
+/// monitor; controller a publishes NaN from tick 20 on and the plant applies b's torques from
+/// then on; the controllers use observer b's estimates from tick 35. The export writes the
+/// standby columns, the rows the live monitor decided, and its summary.
+#[test]
+fn a_standby_run_exports_who_served_as_the_live_monitor_decided() {
+    use adrc_common::flags;
+    use adrc_common::replica::Replica;
+    let config = short_config(0.05);
+    let mut samples = Vec::new();
+    for s in stamped(&common::samples(&config, Law::Adrc)) {
+        match s {
+            LoopSample::State(mut x) => {
+                if x.header.tick > 20 {
+                    x.header.flags |= flags::SERVED_BY_B;
+                }
+                samples.push(LoopSample::State(x));
+            }
+            LoopSample::Torque(mut x) => {
+                if x.header.tick >= 35 {
+                    x.header.flags |= flags::ESTIMATE_FROM_B;
+                }
+                let mut b = x;
+                b.header.flags |= Replica::B.flag();
+                if x.header.tick >= 20 {
+                    x.torque_nm[0] = f64::NAN;
+                }
+                samples.extend([LoopSample::Torque(x), LoopSample::Torque(b)]);
+            }
+            LoopSample::Estimate(x) => {
+                let mut b = x;
+                b.header.flags |= Replica::B.flag();
+                samples.extend([LoopSample::Estimate(b), LoopSample::Estimate(x)]);
+            }
+            LoopSample::DrainEnd => samples.push(s),
+        }
+    }
+    let (rec, rows) = live(&config, &samples, |_, _| {});
+    let served = |rows: &[LiveRow]| -> Vec<(Option<Replica>, Option<Replica>)> {
+        rows.iter()
+            .map(|r| (r.torque_from, r.estimate_from))
+            .collect()
+    };
+    let live_summary = rec.summary();
+    let replicas = live_summary
+        .faults
+        .as_ref()
+        .unwrap()
+        .replicas
+        .as_ref()
+        .unwrap();
+    assert_eq!(replicas.controller_a.episodes[0].lost_tick, 20);
+    assert_eq!(live_summary.standby.unwrap().controller.ticks_b, 30);
+
+    let dir = TempDir::new("standby");
+    write(&dir, &config, &samples);
+    let replayed = replay(&dir.log()).unwrap();
+    assert_eq!(lines(&replayed.rows), lines(&rows));
+    assert_eq!(served(&replayed.rows), served(&rows));
+    Handover::write_json(dir.path(), &rec.handover().to_json()).unwrap();
+    let done = export(dir.path(), Options { figures: false }).unwrap();
+    assert_eq!(
+        serde_json::to_value(&done.summary).unwrap(),
+        serde_json::to_value(&live_summary).unwrap()
+    );
+    let ticks = std::fs::read(dir.path().join("ticks.csv")).unwrap();
+    let mut want = Vec::new();
+    adrc_log::ticks_csv::write_rows_to(&mut want, &rows, true).unwrap();
+    assert!(ticks == want);
+    let text = String::from_utf8(ticks).unwrap();
+    let mut lines_of = text.lines();
+    assert!(lines_of
+        .next()
+        .unwrap()
+        .ends_with(",zeta3,torque_from,estimate_from"));
+    let cols: Vec<String> = lines_of
+        .map(|l| l.split(',').skip(36).collect::<Vec<_>>().join(","))
+        .collect();
+    assert_eq!(cols[0], "a,", "tick 0 used no estimate");
+    assert_eq!(cols[19], "a,a");
+    assert_eq!(cols[20], "b,a");
+    assert_eq!(cols[35], "b,b");
+    assert_eq!(cols[50], ",", "the last tick's torque was never applied");
+    // Cut to the signal columns, the file is that of the same run without a standby.
+    let records: Vec<_> = rows.iter().map(|r| r.record).collect();
+    let cut: String = text
+        .lines()
+        .map(|l| l.split(',').take(36).collect::<Vec<_>>().join(",") + "\n")
+        .collect();
+    assert!(cut.into_bytes() == common::ticks_bytes(&records));
+    // And the reader reads it back.
+    let back = adrc_log::ticks_csv::read_ticks(&dir.path().join("ticks.csv")).unwrap();
+    assert_eq!(back.len(), 51);
+}

@@ -204,3 +204,49 @@ fn a_second_header_a_cut_last_line_and_non_utf8_are_named() {
         .replace('\n', "\r\n");
     assert!(parse_ticks(crlf.as_bytes(), Path::new("t.csv")).is_err());
 }
+
+#[test]
+fn a_standby_file_reads_back_and_its_columns_are_checked() {
+    use adrc_common::ticks_csv::standby_header;
+    let header = standby_header();
+    let mut text = format!("{header}\n");
+    let plain = String::from_utf8(edited(|_, _| {})).unwrap();
+    for (i, line) in plain.lines().skip(1).enumerate() {
+        let served = ["a,a", "b,", ","][i % 3];
+        text += &format!("{line},{served}\n");
+    }
+    let back = parse_ticks(text.as_bytes(), Path::new("ticks.csv")).unwrap();
+    let want = parse_ticks(plain.as_bytes(), Path::new("ticks.csv")).unwrap();
+    assert_eq!(back.len(), want.len());
+    for (b, w) in back.iter().zip(&want) {
+        assert_eq!(common::csv_line(b), common::csv_line(w));
+    }
+    // A replica is `a` or `b`.
+    let bad = text.replacen(",b,\n", ",c,\n", 1);
+    let (line, problem, msg) = line_error(bad.as_bytes());
+    assert_eq!(line, 3);
+    assert!(
+        matches!(
+            problem,
+            LineProblem::BadValue {
+                column: "torque_from",
+                position: 37,
+                ..
+            }
+        ),
+        "{problem:?}"
+    );
+    assert!(msg.contains("is not `a`, `b` or empty"), "{msg}");
+    // After the standby header every row has both columns.
+    let short = text.replacen(",b,\n", "\n", 1);
+    assert_eq!(
+        line_error(short.as_bytes()).1,
+        LineProblem::Columns { found: 36 }
+    );
+    // And a plain file's rows have none.
+    let long = format!("{plain}{},a,a\n", plain.lines().nth(1).unwrap());
+    assert_eq!(
+        line_error(long.as_bytes()).1,
+        LineProblem::Columns { found: 38 }
+    );
+}

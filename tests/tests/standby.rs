@@ -14,7 +14,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use adrc_common::config::{Law, Mode};
-use support::{assert_same_bytes, machine_serial, read_json, scenario, Run};
+use support::{assert_same_bytes, machine_serial, read_json, scenario, signal_columns, Run};
 
 /// Watchdog of one lockstep launcher run (10 s of simulated time take ~1 s here).
 const RUN_TIMEOUT: Duration = Duration::from_secs(120);
@@ -50,7 +50,10 @@ fn log(out: &std::path::Path, name: &str) -> String {
 fn lockstep_with_standby_and_no_fault_equals_sim() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-none", &[]);
-    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    assert_same_bytes(
+        &signal_columns(&out.join("ticks.csv")),
+        &sim.join("ticks.csv"),
+    );
     let summary = read_json(&out.join("summary.json"));
     assert_eq!(
         summary["rejected_samples"], 0,
@@ -68,7 +71,10 @@ fn lockstep_with_standby_and_no_fault_equals_sim() {
 fn lockstep_sigkill_of_the_serving_controller_changes_nothing_in_ticks_csv() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-ctl", &["kill:controller@0.02"]);
-    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    assert_same_bytes(
+        &signal_columns(&out.join("ticks.csv")),
+        &sim.join("ticks.csv"),
+    );
     let plant = log(&out, "plant");
     assert!(
         plant.contains("1 failover(s), controller b serving at the end"),
@@ -81,7 +87,10 @@ fn lockstep_sigkill_of_the_serving_controller_changes_nothing_in_ticks_csv() {
 fn lockstep_sigkill_of_the_serving_observer_changes_nothing_in_ticks_csv() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-obs", &["kill:observer@0.02"]);
-    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    assert_same_bytes(
+        &signal_columns(&out.join("ticks.csv")),
+        &sim.join("ticks.csv"),
+    );
     for controller in ["controller", "controller-b"] {
         let text = log(&out, controller);
         assert!(
@@ -96,7 +105,10 @@ fn lockstep_sigkill_of_the_serving_observer_changes_nothing_in_ticks_csv() {
 fn lockstep_corrupt_serving_controller_is_rejected_and_the_standby_serves() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-cor", &["corrupt:controller@0.02"]);
-    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    assert_same_bytes(
+        &signal_columns(&out.join("ticks.csv")),
+        &sim.join("ticks.csv"),
+    );
     let plant = log(&out, "plant");
     assert!(
         plant.contains("1 failover(s), controller b serving at the end"),
@@ -117,7 +129,10 @@ fn lockstep_corrupt_serving_controller_is_rejected_and_the_standby_serves() {
 fn lockstep_corrupt_serving_observer_is_rejected_and_the_standby_serves() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-coro", &["corrupt:observer@0.02"]);
-    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    assert_same_bytes(
+        &signal_columns(&out.join("ticks.csv")),
+        &sim.join("ticks.csv"),
+    );
     for controller in ["controller", "controller-b"] {
         let text = log(&out, controller);
         assert!(

@@ -177,6 +177,37 @@ pub fn assert_same_bytes(actual: &Path, expected: &Path) {
     );
 }
 
+/// The `ticks.csv` at `ticks` of a run with a hot standby cut to the columns of a run without
+/// one (it must end with the two standby columns, `adrc_common::ticks_csv::STANDBY_COLUMNS`),
+/// written beside it as `ticks.signals.csv`, whose path is returned: what
+/// [`assert_same_bytes`] compares with `sim`'s.
+pub fn signal_columns(ticks: &Path) -> PathBuf {
+    use adrc_common::ticks_csv::{standby_header, COLUMNS};
+    let text = fs::read_to_string(ticks)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", ticks.display()));
+    assert!(
+        text.lines().next() == Some(standby_header().as_str()),
+        "{} has not the standby columns: {:?}",
+        ticks.display(),
+        text.lines().next()
+    );
+    let mut cut = String::with_capacity(text.len());
+    for line in text.lines() {
+        let fields: Vec<&str> = line.split(',').collect();
+        assert_eq!(
+            fields.len(),
+            COLUMNS.len() + 2,
+            "{}: {line}",
+            ticks.display()
+        );
+        cut += &fields[..COLUMNS.len()].join(",");
+        cut.push('\n');
+    }
+    let path = ticks.with_file_name("ticks.signals.csv");
+    fs::write(&path, cut).unwrap_or_else(|e| panic!("cannot write {}: {e}", path.display()));
+    path
+}
+
 /// Reads and parses a JSON file.
 #[must_use]
 pub fn read_json(path: &Path) -> serde_json::Value {
