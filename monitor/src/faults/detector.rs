@@ -130,8 +130,6 @@ impl Track {
 struct ReplicaData {
     /// (epoch, tick) → a valid sample came (true), or only samples rejected as non-finite.
     samples: BTreeMap<(u64, u64), bool>,
-    /// The newest (epoch, tick) it sent anything for.
-    newest: Option<(u64, u64)>,
     /// Its first valid sample: earlier ticks are not judged.
     first_valid: Option<(u64, u64)>,
     /// Rows to judge for it, in tick order.
@@ -366,14 +364,13 @@ impl FaultDetector {
         if valid && d.first_valid.is_none() {
             d.first_valid = Some(key);
         }
-        if d.newest.is_none_or(|n| key > n) {
-            d.newest = Some(key);
-        }
     }
 
     /// Judges replica `who`'s rows that are settled now that the newest row is `now`
-    /// ((epoch, tick)): its sample for the tick came, or one for a later tick, or the rows are
-    /// [`REPLICA_LAG_TICKS`] past it.
+    /// ((epoch, tick)): its sample for the tick came, or one for a later tick of that plant
+    /// run, or the rows of that run are [`REPLICA_LAG_TICKS`] past it. A row of an earlier
+    /// plant run that was not settled when the run ended is left unjudged, as at the end of
+    /// the recording.
     fn judge_replica(&mut self, who: ReplicaId, now: (u64, u64)) {
         loop {
             let d = &mut self.replica_data[who.index()];
@@ -382,14 +379,21 @@ impl FaultDetector {
             };
             let key = (p.epoch, p.tick);
             let sample = d.samples.get(&key).copied();
+            let later = d
+                .samples
+                .range((p.epoch, p.tick.saturating_add(1))..=(p.epoch, u64::MAX))
+                .next()
+                .is_some();
             let settled = sample.is_some()
-                || d.newest.is_some_and(|n| n > key)
-                || now.0 > p.epoch
-                || now.1 >= p.tick.saturating_add(REPLICA_LAG_TICKS);
-            if !settled {
+                || later
+                || (now.0 == p.epoch && now.1 >= p.tick.saturating_add(REPLICA_LAG_TICKS));
+            if !settled && now.0 == p.epoch {
                 return;
             }
             d.pending.pop_front();
+            if !settled {
+                continue;
+            }
             while d.samples.first_key_value().is_some_and(|(k, _)| *k <= key) {
                 d.samples.pop_first();
             }

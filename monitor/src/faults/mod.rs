@@ -52,8 +52,8 @@
 //! * the ticks are the rows' ticks; a tick is judged once it is settled: the replica's sample
 //!   for it came, or one for a later tick (a publisher's samples arrive in order), or the
 //!   recording is [`REPLICA_LAG_TICKS`] rows past it (a replica that far behind is out of sync
-//!   for its consumer anyway); what is unsettled at the end stays unjudged, so a standby a few
-//!   ticks behind when the run ends is not lost;
+//!   for its consumer anyway); what is unsettled when the recording or the plant's run ends
+//!   stays unjudged, so a standby a few ticks behind then is not lost;
 //! * an observer replica is not judged on a tick whose predecessor has no torque (it had
 //!   nothing to turn into that tick's estimate), nor on a plant run's tick 0 (no estimate is
 //!   for it); a replica is judged only from its first valid sample on;

@@ -169,6 +169,43 @@ fn a_replica_behind_within_the_lag_or_at_the_end_is_not_lost() {
 }
 
 #[test]
+fn a_replica_behind_when_the_plant_restarts_is_not_lost() {
+    let mut d = standby_detector();
+    // b's samples come 10 ticks late; the plant's run ends at tick 99 (b never sends its
+    // last 10) and a new one starts, where b keeps up.
+    for k in 0..100 {
+        d.on_state(&state(EPOCH, k));
+        d.on_replica_sample(CTL_A, EPOCH, k, true);
+        if let Some(late) = k.checked_sub(10) {
+            d.on_replica_sample(CTL_B, EPOCH, late, true);
+        }
+        d.on_row(good(EPOCH, k));
+    }
+    let next = EPOCH + 1_000 * MS;
+    for k in 0..100 {
+        d.on_state(&state(next, k));
+        for id in [CTL_A, CTL_B] {
+            d.on_replica_sample(id, next, k, true);
+        }
+        d.on_row(good(next, k));
+    }
+    assert!(replica_episodes(&d, CTL_B).is_empty());
+    // One that went quiet more than REPLICA_LAG_TICKS before the plant's run ended is lost,
+    // and recovered at its first sample of the new run.
+    let mut d = standby_detector();
+    feed(&mut d, 0..100, |id, k| Some(id != CTL_B || k < 20));
+    for k in 0..10 {
+        d.on_state(&state(next, k));
+        for id in [CTL_A, CTL_B] {
+            d.on_replica_sample(id, next, k, true);
+        }
+        d.on_row(good(next, k));
+    }
+    let e = replica_episodes(&d, CTL_B);
+    assert_eq!(e.iter().map(ticks).collect::<Vec<_>>(), vec![(20, Some(0))]);
+}
+
+#[test]
 fn an_observer_replica_is_not_judged_where_no_torque_came_before() {
     let mut d = standby_detector();
     // No torque at ticks 10..20, so no estimate for 11..=20; the controllers were gone.
