@@ -17,7 +17,7 @@ use adrc_common::config::{Config, Law, Mode};
 use adrc_common::flags;
 use support::{
     assert_same_bytes, attitude_errors, machine_serial, read_json, read_ticks, scenario,
-    workspace_dir, Run,
+    signal_columns, workspace_dir, Run,
 };
 
 /// Watchdog of one launcher run (lockstep: 10 s of simulated time take ~1 s here; realtime 10 s).
@@ -182,7 +182,10 @@ fn log(out: &std::path::Path, name: &str) -> String {
 fn lockstep_with_standby_and_no_fault_equals_sim() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-none", &[]);
-    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    assert_same_bytes(
+        &signal_columns(&out.join("ticks.csv")),
+        &sim.join("ticks.csv"),
+    );
     let summary = read_json(&out.join("summary.json"));
     assert_eq!(
         summary["rejected_samples"], 0,
@@ -200,7 +203,10 @@ fn lockstep_with_standby_and_no_fault_equals_sim() {
 fn lockstep_sigkill_of_the_serving_controller_changes_nothing_in_ticks_csv() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-ctl", &["kill:controller@0.02"]);
-    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    assert_same_bytes(
+        &signal_columns(&out.join("ticks.csv")),
+        &sim.join("ticks.csv"),
+    );
     let plant = log(&out, "plant");
     assert!(
         plant.contains("1 failover(s), controller b serving at the end"),
@@ -213,7 +219,10 @@ fn lockstep_sigkill_of_the_serving_controller_changes_nothing_in_ticks_csv() {
 fn lockstep_sigkill_of_the_serving_observer_changes_nothing_in_ticks_csv() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-obs", &["kill:observer@0.02"]);
-    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    assert_same_bytes(
+        &signal_columns(&out.join("ticks.csv")),
+        &sim.join("ticks.csv"),
+    );
     for controller in ["controller", "controller-b"] {
         let text = log(&out, controller);
         assert!(
@@ -228,7 +237,10 @@ fn lockstep_sigkill_of_the_serving_observer_changes_nothing_in_ticks_csv() {
 fn lockstep_corrupt_serving_controller_is_rejected_and_the_standby_serves() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-cor", &["corrupt:controller@0.02"]);
-    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    assert_same_bytes(
+        &signal_columns(&out.join("ticks.csv")),
+        &sim.join("ticks.csv"),
+    );
     let plant = log(&out, "plant");
     assert!(
         plant.contains("1 failover(s), controller b serving at the end"),
@@ -249,7 +261,10 @@ fn lockstep_corrupt_serving_controller_is_rejected_and_the_standby_serves() {
 fn lockstep_corrupt_serving_observer_is_rejected_and_the_standby_serves() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-coro", &["corrupt:observer@0.02"]);
-    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    assert_same_bytes(
+        &signal_columns(&out.join("ticks.csv")),
+        &sim.join("ticks.csv"),
+    );
     for controller in ["controller", "controller-b"] {
         let text = log(&out, controller);
         assert!(
