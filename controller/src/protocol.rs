@@ -806,7 +806,30 @@ mod tests {
         expected.state_receive_ns = t.state_receive_ns;
         expected.header.publish_ns = t.header.publish_ns;
         expected.compute_ns = t.compute_ns;
+        // State(1) says the plant applied replica a's torque (no SERVED_BY_B): replica a
+        // marks its copy as the one the observers integrate.
+        expected.header.flags |= flags::FROM_SERVING;
         assert_eq!(t, expected);
+        let mut b = lockstep().with_replica(Replica::B);
+        start_epoch(&mut b, EPOCH);
+        b.on_state(s, 1_234);
+        take(&mut b, &[estimate(EPOCH, 1)]);
+        let tb = b.stamp(computed, 2_000, 2_350);
+        assert_eq!(
+            tb.header.flags & flags::FROM_SERVING,
+            0,
+            "b was not applied last"
+        );
+        let mut served_b = state(EPOCH, 2);
+        served_b.header.flags |= flags::SERVED_BY_B;
+        b.on_state(served_b, 2_234);
+        take(&mut b, &[estimate(EPOCH, 2)]);
+        let tb = b.stamp(computed, 3_000, 3_350);
+        assert_ne!(
+            tb.header.flags & flags::FROM_SERVING,
+            0,
+            "b was applied last"
+        );
         // The tick is over: nothing to compute until the next State.
         assert_eq!(p.decision(), Decision::NextState);
         assert_eq!(p.inputs(), None);
