@@ -57,7 +57,6 @@ mod support;
 
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 use std::time::Duration;
 
 use adrc_common::config::{Config, Mode};
@@ -69,7 +68,7 @@ use serde_json::Value;
 use support::noise::{NoiseRecord, NoiseSampler, Withheld};
 use support::{
     attitude_errors, csv_rows, flag, fnv1a, machine_serial, read_json, read_ticks, scenario,
-    wait_for_other_loops, MachineGuard, Run, TickRow, XorShift,
+    suite_seed, wait_for_other_loops, MachineGuard, Run, TickRow, XorShift,
 };
 
 /// Horizon of every run, s.
@@ -140,24 +139,6 @@ const PLANT_LATE_MAX_NS: u64 = 5_000_000;
 /// ns (the design's figure, 50 ms; the test's own copy, so that loosening the monitor's does
 /// not loosen the test).
 const PLANT_SILENCE_NS: u64 = 50_000_000;
-
-/// The suite seed: `ADRC_FAULT_SEED`, or the clock.
-fn suite_seed() -> u64 {
-    static SEED: OnceLock<u64> = OnceLock::new();
-    *SEED.get_or_init(|| match std::env::var("ADRC_FAULT_SEED") {
-        Ok(s) => {
-            let s = s.trim();
-            let parsed = match s.strip_prefix("0x") {
-                Some(hex) => u64::from_str_radix(hex, 16),
-                None => s.parse(),
-            };
-            parsed.unwrap_or_else(|_| panic!("ADRC_FAULT_SEED={s:?} is not a number"))
-        }
-        Err(_) => std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(1, |d| d.as_nanos() as u64),
-    })
-}
 
 /// T of the test `name`, s (ms resolution).
 fn fault_time(name: &str) -> f64 {

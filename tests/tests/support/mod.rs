@@ -920,6 +920,25 @@ pub fn read_ticks(path: &Path) -> Vec<TickRow> {
     rows
 }
 
+/// The suite seed of the fault tests: `ADRC_FAULT_SEED` (decimal or 0x-hex), or the clock.
+#[must_use]
+pub fn suite_seed() -> u64 {
+    static SEED: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+    *SEED.get_or_init(|| match std::env::var("ADRC_FAULT_SEED") {
+        Ok(s) => {
+            let s = s.trim();
+            let parsed = match s.strip_prefix("0x") {
+                Some(hex) => u64::from_str_radix(hex, 16),
+                None => s.parse(),
+            };
+            parsed.unwrap_or_else(|_| panic!("ADRC_FAULT_SEED={s:?} is not a number"))
+        }
+        Err(_) => std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(1, |d| d.as_nanos() as u64),
+    })
+}
+
 /// A small, seedable PRNG (xorshift64*): the fault times of the suite.
 #[derive(Debug, Clone)]
 pub struct XorShift(u64);
