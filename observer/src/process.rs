@@ -5,7 +5,7 @@
 //! (the ESO (13)); the benchmark's loop-shaped floor runs the very same loop with an estimator
 //! that only copies fields.
 
-use adrc_common::config::{Config, Mode};
+use adrc_common::config::{Config, Mode, WaitStrategy};
 use adrc_common::gate::{Rejection, TickGate, Verdict};
 use adrc_common::replica::{Replica, ServedCopy, LOCKSTEP_FAILOVER_NS};
 use adrc_common::sample::{Estimate, Torque};
@@ -50,6 +50,7 @@ pub fn run(
     let (wait, budget_ns) = (rt.observer.wait, rt.observer.spin_budget_us * 1000);
     let mut gate = TickGate::new();
     let mut served = ServedCopy::default();
+    let mut paced: Option<(u64, u64)> = None;
     let lockstep = config.runtime.mode == Mode::Lockstep;
     // The plant's torque deadline (plant::protocol), computed the same way.
     let period_ns = (config.scenario.period_s * 1e9).round() as u64;
@@ -61,7 +62,13 @@ pub fn run(
     let mut last_input_ns = monotonic_ns();
     while !node.termination_requested() {
         // Spinning while the plant is gone would burn a core for nothing: back off when idle.
-        let strategy = prepare_wait(wait, last_input_ns, pacer.as_mut());
+        // A held copy waits for the serving controller's, due within microseconds: poll for
+        // it rather than sleep until the next tick's input.
+        let strategy = if served.due_ns().is_some() {
+            WaitStrategy::Yield
+        } else {
+            prepare_wait(wait, last_input_ns, pacer.as_mut())
+        };
         let now_ns = monotonic_ns();
         let deadline = served
             .due_ns()
@@ -72,9 +79,13 @@ pub fn run(
         match received {
             Some(torque) => {
                 last_input_ns = received_ns;
-                if let Some(pacer) = pacer.as_mut() {
-                    let h = &torque.header;
-                    pacer.arrived(h.epoch, h.tick, h.publish_ns, received_ns);
+                // The first copy of each tick only: the pacer learns when a tick's input is
+                // due, and the second copy of a standby run is no new input (learning from it
+                // too made each observer poll half of every period).
+                let key = (torque.header.epoch, torque.header.tick);
+                if let Some(pacer) = pacer.as_mut().filter(|_| paced != Some(key)) {
+                    pacer.arrived(key.0, key.1, torque.header.publish_ns, received_ns);
+                    paced = Some(key);
                 }
                 if !torque.is_finite() {
                     gate.count(Rejection::NonFinite);
