@@ -5,7 +5,7 @@
 //! [`crate::Controller::on_state`] (law (16) or (17)); the benchmark's loop-shaped floor runs
 //! the very same loop with an answer that only copies fields.
 
-use adrc_common::config::{Config, Law};
+use adrc_common::config::{Config, Law, Mode};
 use adrc_common::replica::Replica;
 use adrc_common::sample::{Estimate, State, Torque};
 use adrc_ipc::clock::monotonic_ns;
@@ -37,8 +37,13 @@ pub fn run(
     let node = LoopNode::replica(prefix, Role::Controller, replica, config)?;
     let listen = rt.controller.wait.needs_notification();
     // Newest state only: a controller that fell behind answers the current tick, not old ones.
-    let states = node.inbox::<State>(Stream::State, 1, listen)?;
-    let estimates = node.inbox::<Estimate>(Stream::Estimate, ESTIMATES_KEPT, listen)?;
+    // Lockstep: a restarted controller answers the State the plant waits on and uses the
+    // Estimate for it, both published before it came (their publishers' history, delivered
+    // while they wait). Realtime: never an old sample.
+    let history = usize::from(rt.mode == Mode::Lockstep);
+    let states = node.inbox_with_history::<State>(Stream::State, 1, history, listen)?;
+    let estimates =
+        node.inbox_with_history::<Estimate>(Stream::Estimate, ESTIMATES_KEPT, history, listen)?;
     let notify = rt.plant.wait.needs_notification() || rt.observer.wait.needs_notification();
     let torques = node.outbox::<Torque>(Stream::Torque, notify)?;
     let mut protocol = TickProtocol::new(config, law).with_replica(replica);
@@ -81,6 +86,8 @@ pub fn run(
             let until_ns = protocol.estimate_wait_until_ns(now_ns, now_ns + SLICE_NS);
             let next = estimates
                 .recv_until(wait, budget_ns, until_ns, |e| Some(protocol.on_estimate(e)))?;
+            // A restarted observer gets the Torque it must integrate from this history.
+            torques.update_connections()?;
             decision = match next {
                 Some(d) => d,
                 None => protocol.estimate_wait_timed_out(monotonic_ns()),

@@ -365,6 +365,24 @@ impl LoopNode {
         self.subscribe(stream, buffer, 0, listen)
     }
 
+    /// Like [`Self::inbox`], but it also asks each publisher for the last `history` samples it
+    /// sent before this inbox connected (at most `buffer`), delivered at the publisher's next
+    /// send or `update_connections`. For lockstep, where the plant waits for the very tick a
+    /// restarted controller (observer) must answer, published before it came; in realtime a
+    /// restarted process must not answer old samples, so there `history` is 0.
+    pub fn inbox_with_history<T>(
+        &self,
+        stream: Stream,
+        buffer: usize,
+        history: usize,
+        listen: bool,
+    ) -> Result<Inbox<T>, IpcError>
+    where
+        T: Debug + Copy + ZeroCopySend + 'static,
+    {
+        self.subscribe(stream, buffer, history, listen)
+    }
+
     /// Like [`Self::inbox`] with `buffer` = `runtime.monitor_buffer_ticks`, but it first
     /// receives each publisher's history: the last `monitor_buffer_ticks` samples it
     /// published, delivered when the publisher next publishes. For the recorder: a monitor

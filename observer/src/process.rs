@@ -40,9 +40,13 @@ pub fn run(
     let torque_queue = MIN_TORQUE_QUEUE
         .max(2 * rt.hold_ticks as usize)
         .max(2 * rt.catch_up_ticks as usize);
-    let torques = node.inbox::<Torque>(
+    // Lockstep: a restarted observer integrates the Torque the controller waits on, published
+    // before it came (history, as the controller's State inbox). Realtime: none.
+    let history = usize::from(rt.mode == Mode::Lockstep);
+    let torques = node.inbox_with_history::<Torque>(
         Stream::Torque,
         torque_queue,
+        history,
         rt.observer.wait.needs_notification(),
     )?;
     let estimates =

@@ -142,7 +142,8 @@ pub fn run(prefix: &str, config: &Config, mut vehicle: impl Vehicle) -> Result<(
             })?;
             match received.or_else(|| protocol.give_up(monotonic_ns())) {
                 None if protocol.lockstep() && stop() => return Ok(()),
-                None if protocol.lockstep() => {}
+                // A controller restarted meanwhile gets State(k) from the history now.
+                None if protocol.lockstep() => states.update_connections()?,
                 fresh => break fresh,
             }
         };

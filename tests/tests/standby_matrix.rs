@@ -1,8 +1,8 @@
 //! The hot-standby fault matrix (docs/faults.md, Hot standby): {controller, observer} ×
 //! {SIGKILL, SIGSTOP 300 ms, corrupt} × {the serving replica, the standby}, each at a seeded
 //! time, in lockstep with both standbys and `--restart on-failure`; and both controllers (both
-//! observers) killed one after the other, in realtime, where the loop falls back to what it
-//! does without a standby.
+//! observers) killed one after the other, in lockstep and in realtime, where the loop falls
+//! back to what it does without a standby.
 //!
 //! In lockstep a standby in sync carries the very bits of the replica it replaces, so every
 //! case of the matrix must leave `ticks.csv`'s signal columns byte-identical to `sim`'s: that
@@ -116,9 +116,13 @@ fn lockstep_every_single_fault_of_either_replica_leaves_ticks_csv_unchanged() {
 }
 
 /// After both replicas were lost and came back, how far |q̃_v| may stay from `sim`'s (the
-/// issue's realtime bound: the ~80 ms without a controller or an observer at 3 s are made up
-/// well before 4 s).
+/// issue's realtime bound).
 const RECOVERED_QV_TOLERANCE: f64 = 1e-3;
+/// From which tick the loop must be back on `sim`'s trajectory after the kills at 3 s: the
+/// outage lasts 80–300 ms (the restart delay, then the new process's start), its failsafe can
+/// tumble the vehicle (|q̃_v| 1.0 at 3.5 s, measured), and the law brings it back by ~4.2 s
+/// (then within 1e-7 of sim's).
+const RECOVERED_FROM_TICK: u64 = 5_000;
 
 /// The paper scenario in realtime with `config/standby.toml`'s runtime.
 fn realtime_standby_config() -> Config {
@@ -167,12 +171,16 @@ fn both_replicas_killed(role: &str) {
         fallback > 0,
         "both {role}s dead for ~80 ms: the loop fell back (flag {bit})"
     );
-    // Recovered: from 1 s after the kills every tick has a fresh torque, none failsafe (an
+    // Recovered: from RECOVERED_FROM_TICK every tick has a fresh torque, none failsafe (an
     // observer restarted cold is warm after 40 ticks), and |q̃_v| is back on sim's within
     // RECOVERED_QV_TOLERANCE (the pulses at 5 s and 7.5 s take sim's own to 9e-3 and 0.46).
     let sim_rows = read_ticks(&sim.join("ticks.csv"));
     let mut worst = 0.0f64;
-    for (r, s) in rows.iter().zip(&sim_rows).filter(|(r, _)| r.tick >= 4_000) {
+    for (r, s) in rows
+        .iter()
+        .zip(&sim_rows)
+        .filter(|(r, _)| r.tick >= RECOVERED_FROM_TICK)
+    {
         assert!(
             r.has_torque(),
             "tick {}: no torque after the recovery",
@@ -189,7 +197,9 @@ fn both_replicas_killed(role: &str) {
         );
         worst = worst.max(d);
     }
-    eprintln!("both {role}s killed: from 4 s, max | |q̃_v| − sim's | = {worst:.3e}");
+    eprintln!(
+        "both {role}s killed: from tick {RECOVERED_FROM_TICK}, max | |q̃_v| − sim's | = {worst:.3e}"
+    );
     let role_faults = &summary["faults"][role];
     let episodes = role_faults["episodes"]
         .as_array()
@@ -210,4 +220,87 @@ fn realtime_both_controllers_killed_fall_back_and_recover() {
 #[test]
 fn realtime_both_observers_killed_fall_back_and_recover() {
     both_replicas_killed("observer");
+}
+
+/// Both replicas of `role` killed 10 ms apart in lockstep, before either is restarted: the
+/// plant (the controller) waits, as lockstep always does, and the restarted replica answers the
+/// very tick it waits on (the State, or the Torque, it missed comes from its publisher's
+/// history). Returns the run's directories (launch, sim).
+fn lockstep_both_killed(role: &str) -> (Run, PathBuf, PathBuf) {
+    let mut run = Run::new(&format!("sbm-lboth-{}", &role[..3]));
+    let config = run.write_config("config.toml", &scenario(LOCKSTEP_HORIZON_S, Mode::Lockstep));
+    let sim = run.path("sim");
+    run.sim_reference("sim", &config, Law::Adrc, &sim);
+    let faults = [format!("kill:{role}@0.1"), format!("kill:{role}-b@0.11")];
+    let out = launch_with_standby(&mut run, &config, &faults);
+    let log = injected(&out);
+    assert!(
+        log.matches("restart").count() >= 2,
+        "both {role}s were restarted (faults.log):\n{log}"
+    );
+    (run, out, sim)
+}
+
+#[test]
+fn lockstep_both_controllers_killed_wait_and_change_nothing() {
+    let _serial = machine_serial();
+    // The laws keep no state: the restarted controller's Torque(k) is the one sim computed.
+    let (run, out, sim) = lockstep_both_killed("controller");
+    assert_same_bytes(
+        &signal_columns(&out.join("ticks.csv")),
+        &sim.join("ticks.csv"),
+    );
+    run.finish();
+}
+
+#[test]
+fn lockstep_both_observers_killed_warm_up_again_within_the_bounds() {
+    let _serial = machine_serial();
+    // A restarted ESO starts cold: law (16) runs degraded while it warms up (8 time constants,
+    // 40 ticks), as without a standby, and every bound holds.
+    let (run, out, _sim) = lockstep_both_killed("observer");
+    let summary = read_json(&out.join("summary.json"));
+    for key in [
+        "torque_bound_violations",
+        "applied_torque_violations",
+        "ticks_without_torque",
+        "failsafe_ticks",
+        "lost_ticks",
+    ] {
+        assert_eq!(summary[key], 0, "`{key}`: {summary:#}");
+    }
+    let degraded = summary["degraded_ticks"].as_u64().unwrap_or(0);
+    assert!(
+        (41..=81).contains(&degraded),
+        "tick 0 and one warm-up of 40 ticks (two if the replicas warmed up apart): {degraded}"
+    );
+    let rows = read_ticks(&out.join("ticks.csv"));
+    assert_eq!(
+        rows.len() as f64,
+        LOCKSTEP_HORIZON_S / 1e-3 + 1.0,
+        "every tick recorded"
+    );
+    run.finish();
+}
+
+#[test]
+fn lockstep_without_a_standby_a_restarted_controller_answers_the_tick_the_plant_waits_on() {
+    let _serial = machine_serial();
+    // Before the histories, the restarted controller never saw the State the plant waited on
+    // and the run stalled for good.
+    let mut run = Run::new("sbm-lone-ctl");
+    let config = run.write_config("config.toml", &scenario(LOCKSTEP_HORIZON_S, Mode::Lockstep));
+    let sim = run.path("sim");
+    run.sim_reference("sim", &config, Law::Adrc, &sim);
+    let extra: Vec<OsString> = ["--restart", "on-failure", "--fault", "kill:controller@0.1"]
+        .iter()
+        .map(OsString::from)
+        .collect();
+    let out = run.launch(&config, extra, RUN_TIMEOUT, "the lockstep run");
+    assert!(
+        injected(&out).contains("restart"),
+        "the controller was restarted"
+    );
+    assert_same_bytes(&out.join("ticks.csv"), &sim.join("ticks.csv"));
+    run.finish();
 }
