@@ -8,75 +8,29 @@
 
 mod support;
 
-use std::ffi::OsString;
 use std::fs;
 use std::path::PathBuf;
-use std::time::Duration;
 
-use adrc_common::config::{Config, Law, Mode};
+use adrc_common::config::Mode;
 use adrc_common::flags;
 use support::{
-    assert_same_bytes, attitude_errors, machine_serial, read_json, read_ticks, scenario,
-    signal_columns, workspace_dir, Run,
+    assert_same_bytes, attitude_errors, machine_serial, read_json, read_ticks,
+    realtime_standby_config, run_with_standby, scenario, signal_columns, Run,
 };
 
-/// Watchdog of one launcher run (lockstep: 10 s of simulated time take ~1 s here; realtime 10 s).
-const RUN_TIMEOUT: Duration = Duration::from_secs(120);
 /// Realtime with a standby: how far |q̃_v| may stray from `sim`'s on any tick (the issue's
 /// bound; fault-free realtime runs stay within ~3e-4 of it, the tick-to-tick jitter of
 /// which estimate a controller had in hand).
 const REALTIME_QV_TOLERANCE: f64 = 1e-3;
 
-/// Runs the paper scenario in lockstep with both standbys and `faults`, and `sim` beside it;
-/// returns the run and the two run directories (launch, sim).
+/// Runs the paper scenario in lockstep with both standbys and `faults`, and `sim` beside it.
 fn lockstep_with_standby(tag: &str, faults: &[&str]) -> (Run, PathBuf, PathBuf) {
-    let mut run = Run::new(tag);
-    let config = run.write_config("config.toml", &scenario(10.0, Mode::Lockstep));
-    let sim = run.path("sim");
-    run.sim_reference("sim", &config, Law::Adrc, &sim);
-    // A killed replica is restarted (and rejoins as the standby): without a restart the
-    // launcher judges the run by the dead process's status.
-    let mut extra: Vec<OsString> = vec![
-        "--standby".into(),
-        "controller,observer".into(),
-        "--restart".into(),
-        "on-failure".into(),
-    ];
-    for f in faults {
-        extra.extend(["--fault".into(), (*f).into()]);
-    }
-    let out = run.launch(&config, extra, RUN_TIMEOUT, "the standby run");
-    (run, out, sim)
+    run_with_standby(tag, &scenario(10.0, Mode::Lockstep), faults)
 }
 
-/// The paper scenario in realtime with the runtime of `config/standby.toml` (every loop
-/// process `scheduled` under SCHED_FIFO: six processes on two CPUs).
-fn realtime_standby_config() -> Config {
-    let shipped = Config::load(&workspace_dir().join("config/standby.toml"))
-        .expect("config/standby.toml loads");
-    let mut c = scenario(10.0, Mode::Realtime);
-    c.runtime = shipped.runtime;
-    c.runtime.mode = Mode::Realtime;
-    c
-}
-
-/// Runs the paper scenario in realtime with both standbys and `faults`, and `sim` beside it.
+/// Runs the paper scenario in realtime with `config/standby.toml`, both standbys and `faults`.
 fn realtime_with_standby(tag: &str, faults: &[&str]) -> (Run, PathBuf, PathBuf) {
-    let mut run = Run::new(tag);
-    let config = run.write_config("config.toml", &realtime_standby_config());
-    let sim = run.path("sim");
-    run.sim_reference("sim", &config, Law::Adrc, &sim);
-    let mut extra: Vec<OsString> = vec![
-        "--standby".into(),
-        "controller,observer".into(),
-        "--restart".into(),
-        "on-failure".into(),
-    ];
-    for f in faults {
-        extra.extend(["--fault".into(), (*f).into()]);
-    }
-    let out = run.launch(&config, extra, RUN_TIMEOUT, "the realtime standby run");
-    (run, out, sim)
+    run_with_standby(tag, &realtime_standby_config(), faults)
 }
 
 /// Realtime runs with a fault at 3 s: the ticks from just before it to well after the

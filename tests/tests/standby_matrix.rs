@@ -19,11 +19,11 @@ use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use adrc_common::config::{Config, Law, Mode};
+use adrc_common::config::{Law, Mode};
 use adrc_common::flags;
 use support::{
-    assert_same_bytes, fnv1a, machine_serial, read_json, read_ticks, scenario, signal_columns,
-    suite_seed, workspace_dir, Run, XorShift,
+    assert_same_bytes, fnv1a, machine_serial, read_json, read_ticks, realtime_standby_config,
+    scenario, signal_columns, standby_args, suite_seed, Run, XorShift,
 };
 
 /// Watchdog of one launcher run.
@@ -44,16 +44,7 @@ fn fault(kind: &str, process: &str, at_s: f64) -> String {
 }
 
 fn launch_with_standby(run: &mut Run, config: &Path, faults: &[String]) -> PathBuf {
-    let mut extra: Vec<OsString> = vec![
-        "--standby".into(),
-        "controller,observer".into(),
-        "--restart".into(),
-        "on-failure".into(),
-    ];
-    for f in faults {
-        extra.extend(["--fault".into(), f.into()]);
-    }
-    run.launch(config, extra, RUN_TIMEOUT, "the standby run")
+    run.launch(config, standby_args(faults), RUN_TIMEOUT, "the standby run")
 }
 
 /// The faults the launcher injected, from `faults.log`.
@@ -123,16 +114,6 @@ const RECOVERED_QV_TOLERANCE: f64 = 1e-3;
 /// tumble the vehicle (|q̃_v| 1.0 at 3.5 s, measured), and the law brings it back by ~4.2 s
 /// (then within 1e-7 of sim's).
 const RECOVERED_FROM_TICK: u64 = 5_000;
-
-/// The paper scenario in realtime with `config/standby.toml`'s runtime.
-fn realtime_standby_config() -> Config {
-    let shipped = Config::load(&workspace_dir().join("config/standby.toml"))
-        .expect("config/standby.toml loads");
-    let mut c = scenario(10.0, Mode::Realtime);
-    c.runtime = shipped.runtime;
-    c.runtime.mode = Mode::Realtime;
-    c
-}
 
 /// Both replicas of `role` killed 20 ms apart at 3 s, before the first one is restarted
 /// (`--restart-delay 0.1`): the loop falls back to what it does without a standby — held

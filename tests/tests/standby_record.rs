@@ -8,41 +8,23 @@
 
 mod support;
 
-use std::ffi::OsString;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
-use adrc_common::config::{Law, Mode};
+use adrc_common::config::Mode;
 use adrc_common::flags;
 use serde_json::Value;
 use support::{
-    assert_same_bytes, csv_rows, machine_serial, read_json, scenario, signal_columns, Run,
+    assert_same_bytes, csv_rows, machine_serial, read_json, run_with_standby, scenario,
+    signal_columns, Run,
 };
 
-/// Watchdog of one lockstep launcher run (10 s of simulated time take ~1 s here).
-const RUN_TIMEOUT: Duration = Duration::from_secs(120);
 /// `ticks.csv`'s columns without a standby; a standby adds two after them.
 const SIGNAL_COLUMNS: usize = 36;
 
-/// Runs the paper scenario in lockstep with both standbys and `faults` (and `sim` beside it);
-/// returns the run and the two run directories (launch, sim).
+/// Runs the paper scenario in lockstep with both standbys and `faults`, and `sim` beside it.
 fn lockstep_with_standby(tag: &str, faults: &[&str]) -> (Run, PathBuf, PathBuf) {
-    let mut run = Run::new(tag);
-    let config = run.write_config("config.toml", &scenario(10.0, Mode::Lockstep));
-    let sim = run.path("sim");
-    run.sim_reference("sim", &config, Law::Adrc, &sim);
-    let mut extra: Vec<OsString> = vec![
-        "--standby".into(),
-        "controller,observer".into(),
-        "--restart".into(),
-        "on-failure".into(),
-    ];
-    for f in faults {
-        extra.extend(["--fault".into(), (*f).into()]);
-    }
-    let out = run.launch(&config, extra, RUN_TIMEOUT, "the standby run");
-    (run, out, sim)
+    run_with_standby(tag, &scenario(10.0, Mode::Lockstep), faults)
 }
 
 /// The rows' `torque_from` and `estimate_from`, and their flags.

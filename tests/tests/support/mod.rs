@@ -939,6 +939,50 @@ pub fn suite_seed() -> u64 {
     })
 }
 
+/// `adrc-launch`'s arguments for a run with both hot standbys (`--standby controller,observer`),
+/// restarting what fails (a killed replica rejoins as the standby), and `faults`.
+#[must_use]
+pub fn standby_args<S: AsRef<str>>(faults: &[S]) -> Vec<OsString> {
+    let mut extra: Vec<OsString> = vec![
+        "--standby".into(),
+        "controller,observer".into(),
+        "--restart".into(),
+        "on-failure".into(),
+    ];
+    for f in faults {
+        extra.extend(["--fault".into(), f.as_ref().into()]);
+    }
+    extra
+}
+
+/// Runs `config` through the launcher with both standbys and `faults`, and `sim` beside it;
+/// returns the run and its two directories (launch, sim).
+pub fn run_with_standby(tag: &str, config: &Config, faults: &[&str]) -> (Run, PathBuf, PathBuf) {
+    let mut run = Run::new(tag);
+    let path = run.write_config("config.toml", config);
+    let sim = run.path("sim");
+    run.sim_reference("sim", &path, Law::Adrc, &sim);
+    let out = run.launch(
+        &path,
+        standby_args(faults),
+        Duration::from_secs(120),
+        "the standby run",
+    );
+    (run, out, sim)
+}
+
+/// The paper scenario in realtime with the runtime of `config/standby.toml` (every loop
+/// process `scheduled` under SCHED_FIFO, each standby on the other CPU from its primary).
+#[must_use]
+pub fn realtime_standby_config() -> Config {
+    let shipped = Config::load(&workspace_dir().join("config/standby.toml"))
+        .expect("config/standby.toml loads");
+    let mut c = scenario(10.0, Mode::Realtime);
+    c.runtime = shipped.runtime;
+    c.runtime.mode = Mode::Realtime;
+    c
+}
+
 /// A small, seedable PRNG (xorshift64*): the fault times of the suite.
 #[derive(Debug, Clone)]
 pub struct XorShift(u64);
