@@ -115,26 +115,8 @@ pub enum ExportError {
 pub fn export(dir: &Path, options: Options) -> Result<Export, ExportError> {
     let replay = replay(&dir.join(RUN_LOG_FILE))?;
     let (summary, mut warnings) = summarise(dir, &replay);
-    let mut files = Vec::new();
-    let ticks = dir.join(TICKS_FILE);
-    // The standby columns for the whole file or not at all, as the whole log says.
-    write_rows(&ticks, &replay.rows, replay.recorder.has_standby())?;
-    files.push(ticks);
-    if replay.origin == Origin::MultiProcess {
-        let timing = dir.join(TIMING_FILE);
-        write_timing(&timing, replay.rows.iter().map(|r| &r.timing))?;
-        files.push(timing);
-        for (name, hist) in replay.recorder.histograms().files() {
-            let path = dir.join(name);
-            write_atomically(&path, |w| hist.write_percentile_distribution(w, 1000.0))?;
-            files.push(path);
-        }
-    }
     // The wall clock of a realtime run, read once for the interval logs and the MCAP file.
     let wall = (replay.origin == Origin::MultiProcess).then(|| WallClock::of_run(dir));
-    if let Some(w) = &wall {
-        files.extend(write_interval_logs(dir, &replay, w)?);
-    }
     if options.mcap {
         let realtime = replay.config.runtime.mode == Mode::Realtime;
         if realtime && wall.as_ref().is_some_and(|w| w.source() == Source::Now) {
@@ -144,7 +126,24 @@ pub fn export(dir: &Path, options: Options) -> Result<Export, ExportError> {
                 dir.join("logs").display()
             ));
         }
-        files.push(write_run_mcap(dir, &replay, &summary, wall)?);
+    }
+    // run.mcap on a thread of its own, beside the other data files: the two read the rows and
+    // nothing else, and on two CPUs the export takes about the time of the larger (a 60 s run,
+    // docs/outputs.md: ~0.45 s of MCAP against ~0.35 s of ticks.csv).
+    let (data, mcap) = std::thread::scope(|s| {
+        let mcap = options
+            .mcap
+            .then(|| s.spawn(|| write_run_mcap(dir, &replay, &summary, wall.as_ref())));
+        let data = write_data_files(dir, &replay, wall.as_ref());
+        let mcap = mcap.map(|h| {
+            h.join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+        });
+        (data, mcap)
+    });
+    let mut files = data?;
+    if let Some(mcap) = mcap {
+        files.push(mcap?);
     }
     files.push(write_summary_file(dir, &summary)?);
     if options.figures {
@@ -168,6 +167,34 @@ pub fn export(dir: &Path, options: Options) -> Result<Export, ExportError> {
         files,
         warnings,
     })
+}
+
+/// `ticks.csv` and, for a multi-process log, `timing.csv`, the `.hgrm` histograms and the
+/// `.hlog` interval logs (on the wall clock `wall`): the files written, in order.
+fn write_data_files(
+    dir: &Path,
+    replay: &Replay,
+    wall: Option<&WallClock>,
+) -> Result<Vec<PathBuf>, WriteError> {
+    let mut files = Vec::new();
+    let ticks = dir.join(TICKS_FILE);
+    // The standby columns for the whole file or not at all, as the whole log says.
+    write_rows(&ticks, &replay.rows, replay.recorder.has_standby())?;
+    files.push(ticks);
+    if replay.origin == Origin::MultiProcess {
+        let timing = dir.join(TIMING_FILE);
+        write_timing(&timing, replay.rows.iter().map(|r| &r.timing))?;
+        files.push(timing);
+        for (name, hist) in replay.recorder.histograms().files() {
+            let path = dir.join(name);
+            write_atomically(&path, |w| hist.write_percentile_distribution(w, 1000.0))?;
+            files.push(path);
+        }
+    }
+    if let Some(w) = wall {
+        files.extend(write_interval_logs(dir, replay, w)?);
+    }
+    Ok(files)
 }
 
 /// Replays the run log of `dir` and writes only `dir/summary.json` (a summary redone, e.g.
@@ -220,12 +247,12 @@ fn write_run_mcap(
     dir: &Path,
     replay: &Replay,
     summary: &Summary,
-    wall: Option<WallClock>,
+    wall: Option<&WallClock>,
 ) -> Result<PathBuf, WriteError> {
     let multi = replay.origin == Origin::MultiProcess;
     let realtime = multi && replay.config.runtime.mode == Mode::Realtime;
     let time_base = match wall {
-        Some(w) if realtime => TimeBase::Realtime(w),
+        Some(w) if realtime => TimeBase::Realtime(w.clone()),
         _ => TimeBase::Simulated,
     };
     let mode = match (multi, replay.config.runtime.mode) {

@@ -35,6 +35,8 @@
 
 use std::collections::BTreeMap;
 use std::io::{self, Seek, Write};
+use std::sync::mpsc::{self, Receiver, Sender, SyncSender};
+use std::thread;
 
 use adrc_common::flags;
 use adrc_monitor::faults::Process;
@@ -42,7 +44,7 @@ use adrc_monitor::recorder::LiveRow;
 use adrc_monitor::summary::Summary;
 use adrc_monitor::timing::TimingRow;
 use mcap::records::{MessageHeader, Metadata};
-use mcap::{WriteOptions, Writer};
+use mcap::{McapError, WriteOptions, Writer};
 use serde::Serialize;
 
 use crate::mcap_schema::{self, Schema};
@@ -266,124 +268,187 @@ struct FaultMsg {
 
 // ---------------------------------------------------------------------------------------------
 // Writing.
+//
+// Two threads: one serializes the messages into batches of JSON, the other frames them as MCAP
+// records and compresses the chunks. Each is about half the work (a 60 s run: ~480 000 messages,
+// 124 MB of JSON), so on two CPUs the file is written in about the time of the larger half. The
+// batches go through a bounded channel in row order, and the messages of a batch in the order
+// they were serialized, so the file is the same bytes as a one-thread writer's.
 
-/// One channel: its id and how many messages it got.
+/// A channel's index in [`channels`].
+#[derive(Debug, Clone, Copy)]
+enum Ch {
+    State = 0,
+    Reference,
+    Error,
+    Torque,
+    Estimate,
+    Disturbance,
+    Timing,
+    Tf,
+    Faults,
+}
+
+/// Rows serialized per batch: ~0.5 MB of JSON, small enough that the writer starts at once.
+const BATCH_ROWS: usize = 256;
+
+/// Batches serialized ahead of the writer: enough to ride over a chunk's compression.
+const BATCHES_IN_FLIGHT: usize = 4;
+
+/// Messages serialized, for the writer.
+#[derive(Default)]
+struct Batch {
+    /// The messages' JSON, one after the other.
+    bytes: Vec<u8>,
+    /// Each message: its channel, its time (ns) and where its JSON ends in `bytes`.
+    messages: Vec<(Ch, u64, usize)>,
+}
+
+impl Batch {
+    fn push<T: Serialize>(&mut self, ch: Ch, time_ns: u64, msg: &T) -> io::Result<()> {
+        serde_json::to_writer(&mut self.bytes, msg).map_err(io::Error::other)?;
+        self.messages.push((ch, time_ns, self.bytes.len()));
+        Ok(())
+    }
+
+    fn clear(&mut self) {
+        self.bytes.clear();
+        self.messages.clear();
+    }
+}
+
+/// One declared channel: its id and how many messages it got.
 struct Channel {
     id: u16,
     sequence: u32,
 }
 
-struct Out<W: Write + Seek> {
-    writer: Writer<W>,
-    buf: Vec<u8>,
-}
-
-impl<W: Write + Seek> Out<W> {
-    fn channel(&mut self, topic: &str, (name, schema): Schema) -> io::Result<Channel> {
-        let data = serde_json::to_vec(&schema).map_err(io::Error::other)?;
-        let schema_id = self
-            .writer
-            .add_schema(name, "jsonschema", &data)
-            .map_err(io::Error::other)?;
-        let id = self
-            .writer
-            .add_channel(schema_id, topic, "json", &BTreeMap::new())
-            .map_err(io::Error::other)?;
-        Ok(Channel { id, sequence: 0 })
-    }
-
-    fn write<T: Serialize>(&mut self, ch: &mut Channel, time_ns: u64, msg: &T) -> io::Result<()> {
-        self.buf.clear();
-        serde_json::to_writer(&mut self.buf, msg).map_err(io::Error::other)?;
-        let header = MessageHeader {
-            channel_id: ch.id,
-            sequence: ch.sequence,
-            log_time: time_ns,
-            publish_time: time_ns,
-        };
-        ch.sequence = ch.sequence.wrapping_add(1);
-        self.writer
-            .write_to_known_channel(&header, &self.buf)
-            .map_err(io::Error::other)
-    }
-}
-
-/// The per-tick channels.
-struct TickChannels {
-    state: Channel,
-    reference: Channel,
-    error: Channel,
-    torque: Channel,
-    estimate: Channel,
-    disturbance: Channel,
-    timing: Option<Channel>,
-    tf: Channel,
-    faults: Channel,
-}
-
 /// Writes `input` as MCAP to `out` (see the module documentation).
 ///
 /// # Errors
-/// `out`'s, or the MCAP writer's (as an I/O error of kind `Other`).
+/// `out`'s as it was, or the MCAP writer's (as an I/O error of kind `Other`).
 pub fn write_mcap<W: Write + Seek>(out: W, input: &Input<'_>) -> io::Result<()> {
-    // zstd level 1 on this thread: measured on a 60 s run (60 001 ticks, 124 MB of JSON),
-    // smaller than the crate's default (level 3 with a worker per CPU: 29.5 against 32.5 MB)
-    // and half its CPU time; the file stays well within what Foxglove opens at once.
+    // zstd level 1 on the writing thread: measured on a 60 s run (60 001 ticks, 124 MB of
+    // JSON), smaller than the crate's default (level 3 with a worker per CPU: 29.5 against
+    // 32.5 MB) and half its CPU time; the file stays well within what Foxglove opens at once.
     let options = WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
         .compression_level(1)
         .compression_threads(0)
         .profile("")
         .library(concat!("adrc-log ", env!("CARGO_PKG_VERSION")));
-    let writer = options.create(out).map_err(io::Error::other)?;
-    let mut o = Out {
-        writer,
-        buf: Vec::with_capacity(1024),
-    };
-    let mut declared = BTreeMap::new();
-    for (t, schema) in channels() {
-        if t != topic::TIMING || input.timing {
-            declared.insert(t, o.channel(t, schema)?);
+    let mut writer = options.create(out).map_err(io_error)?;
+    let mut declared: [Option<Channel>; 9] = Default::default();
+    for (i, (t, (name, schema))) in channels().into_iter().enumerate() {
+        if t == topic::TIMING && !input.timing {
+            continue;
         }
+        let data = serde_json::to_vec(&schema).map_err(io::Error::other)?;
+        let schema_id = writer
+            .add_schema(name, "jsonschema", &data)
+            .map_err(io_error)?;
+        let id = writer
+            .add_channel(schema_id, t, "json", &BTreeMap::new())
+            .map_err(io_error)?;
+        declared[i] = Some(Channel { id, sequence: 0 });
     }
-    let mut take = |t: &str| declared.remove(t).expect("declared above");
-    let mut ch = TickChannels {
-        state: take(topic::STATE),
-        reference: take(topic::REFERENCE),
-        error: take(topic::ERROR),
-        torque: take(topic::TORQUE),
-        estimate: take(topic::ESTIMATE),
-        disturbance: take(topic::DISTURBANCE),
-        timing: input.timing.then(|| take(topic::TIMING)),
-        tf: take(topic::TF),
-        faults: take(topic::FAULTS),
-    };
-    write_metadata(&mut o, input)?;
+    write_metadata(&mut writer, input)?;
     let events = fault_events(input.rows, input.summary);
-    let mut next_event = events.iter().peekable();
-    let bound = input.summary.torque_limit_nm;
-    for (i, row) in input.rows.iter().enumerate() {
-        let t = input.time_base.of(row);
-        write_row(&mut o, &mut ch, row, t, bound)?;
-        while let Some((_, ev)) = next_event.next_if(|(at, _)| *at == i) {
-            o.write(&mut ch.faults, t, ev)?;
-        }
-    }
-    o.writer.finish().map_err(io::Error::other)?;
+    thread::scope(|s| {
+        let (full_tx, full_rx) = mpsc::sync_channel(BATCHES_IN_FLIGHT);
+        let (empty_tx, empty_rx) = mpsc::channel();
+        let encoder = s.spawn(|| encode(input, &events, full_tx, empty_rx));
+        let written = write_batches(&mut writer, &mut declared, full_rx, &empty_tx);
+        // The encoder stops at its next send once the writer has given up (its receiver gone).
+        let encoded = encoder
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        written.and(encoded)
+    })?;
+    writer.finish().map_err(io_error)?;
     Ok(())
 }
 
-fn write_row<W: Write + Seek>(
-    o: &mut Out<W>,
-    ch: &mut TickChannels,
+/// The MCAP writer's error as an I/O error: the output's own error as it was (a full disk is
+/// "No space left on device", not the crate's "I/O error from writing"), any other as `Other`.
+fn io_error(e: McapError) -> io::Error {
+    match e {
+        McapError::Io(e) => e,
+        other => io::Error::other(other),
+    }
+}
+
+/// The writer's half: every message of every batch, in order, as an MCAP message record; each
+/// batch emptied goes back to the encoder to be filled again.
+fn write_batches<W: Write + Seek>(
+    writer: &mut Writer<W>,
+    declared: &mut [Option<Channel>; 9],
+    full: Receiver<Batch>,
+    empty: &Sender<Batch>,
+) -> io::Result<()> {
+    for mut batch in full {
+        let mut start = 0;
+        for &(ch, time_ns, end) in &batch.messages {
+            let channel = declared[ch as usize]
+                .as_mut()
+                .expect("messages only for the channels declared");
+            let header = MessageHeader {
+                channel_id: channel.id,
+                sequence: channel.sequence,
+                log_time: time_ns,
+                publish_time: time_ns,
+            };
+            channel.sequence = channel.sequence.wrapping_add(1);
+            writer
+                .write_to_known_channel(&header, &batch.bytes[start..end])
+                .map_err(io_error)?;
+            start = end;
+        }
+        batch.clear();
+        // The encoder may be done already: then the batch is simply dropped.
+        let _ = empty.send(batch);
+    }
+    Ok(())
+}
+
+/// The encoder's half: the rows' messages and the fault events, serialized in batches of
+/// [`BATCH_ROWS`] rows; stops early when the writer has gone.
+fn encode(
+    input: &Input<'_>,
+    events: &[(usize, FaultMsg)],
+    full: SyncSender<Batch>,
+    empty: Receiver<Batch>,
+) -> io::Result<()> {
+    let bound = input.summary.torque_limit_nm;
+    let mut next_event = events.iter().peekable();
+    for (b, rows) in input.rows.chunks(BATCH_ROWS).enumerate() {
+        let mut batch = empty.try_recv().unwrap_or_default();
+        for (j, row) in rows.iter().enumerate() {
+            let i = b * BATCH_ROWS + j;
+            let t = input.time_base.of(row);
+            encode_row(&mut batch, row, t, bound, input.timing)?;
+            while let Some((_, ev)) = next_event.next_if(|(at, _)| *at == i) {
+                batch.push(Ch::Faults, t, ev)?;
+            }
+        }
+        if full.send(batch).is_err() {
+            break;
+        }
+    }
+    Ok(())
+}
+
+fn encode_row(
+    batch: &mut Batch,
     row: &LiveRow,
     t: u64,
     bound: [f64; 3],
+    timing: bool,
 ) -> io::Result<()> {
     let r = &row.record;
     let (tick, epoch, t_s) = (r.tick, row.epoch, r.t_s);
-    o.write(
-        &mut ch.state,
+    batch.push(
+        Ch::State,
         t,
         &StateMsg {
             tick,
@@ -395,8 +460,8 @@ fn write_row<W: Write + Seek>(
             measured_omega_rad_s: row.measured_omega_rad_s,
         },
     )?;
-    o.write(
-        &mut ch.reference,
+    batch.push(
+        Ch::Reference,
         t,
         &ReferenceMsg {
             tick,
@@ -406,8 +471,8 @@ fn write_row<W: Write + Seek>(
             omega_d_rad_s: r.omega_d_rad_s,
         },
     )?;
-    o.write(
-        &mut ch.error,
+    batch.push(
+        Ch::Error,
         t,
         &ErrorMsg {
             tick,
@@ -421,8 +486,8 @@ fn write_row<W: Write + Seek>(
     )?;
     let f = r.flags;
     let on = |bit: u32| f & bit != 0;
-    o.write(
-        &mut ch.torque,
+    batch.push(
+        Ch::Torque,
         t,
         &TorqueMsg {
             tick,
@@ -443,8 +508,8 @@ fn write_row<W: Write + Seek>(
             schedule_slipped: on(flags::SCHEDULE_SLIPPED),
         },
     )?;
-    o.write(
-        &mut ch.estimate,
+    batch.push(
+        Ch::Estimate,
         t,
         &EstimateMsg {
             tick,
@@ -453,8 +518,8 @@ fn write_row<W: Write + Seek>(
             zeta_hat_nm: r.zeta_hat_nm,
         },
     )?;
-    o.write(
-        &mut ch.disturbance,
+    batch.push(
+        Ch::Disturbance,
         t,
         &DisturbanceMsg {
             tick,
@@ -464,9 +529,9 @@ fn write_row<W: Write + Seek>(
             zeta_nm: r.zeta_nm,
         },
     )?;
-    if let Some(timing) = &mut ch.timing {
-        o.write(
-            timing,
+    if timing {
+        batch.push(
+            Ch::Timing,
             t,
             &TimingMsg {
                 epoch,
@@ -474,8 +539,8 @@ fn write_row<W: Write + Seek>(
             },
         )?;
     }
-    o.write(
-        &mut ch.tf,
+    batch.push(
+        Ch::Tf,
         t,
         &FrameTransform {
             timestamp: Timestamp {
@@ -500,7 +565,7 @@ fn write_row<W: Write + Seek>(
     )
 }
 
-fn write_metadata<W: Write + Seek>(o: &mut Out<W>, input: &Input<'_>) -> io::Result<()> {
+fn write_metadata<W: Write + Seek>(writer: &mut Writer<W>, input: &Input<'_>) -> io::Result<()> {
     let s = input.summary;
     let metadata = BTreeMap::from([
         ("law".to_string(), s.law.clone()),
@@ -517,12 +582,12 @@ fn write_metadata<W: Write + Seek>(o: &mut Out<W>, input: &Input<'_>) -> io::Res
             "per-tick channels: scalar first [q0, q1, q2, q3]; /tf: x, y, z, w".to_string(),
         ),
     ]);
-    o.writer
+    writer
         .write_metadata(&Metadata {
             name: "adrc-loop".to_string(),
             metadata,
         })
-        .map_err(io::Error::other)
+        .map_err(io_error)
 }
 
 /// Every loss, recovery and restart of `summary.faults`, and each plant restart (a new epoch

@@ -595,3 +595,62 @@ fn summary_min_mean_max_are_those_of_timing_csv() {
         "tick lateness",
     );
 }
+
+/// An output that takes `left` bytes, then refuses every write.
+struct FullDisk {
+    inner: std::io::Cursor<Vec<u8>>,
+    left: usize,
+}
+
+impl std::io::Write for FullDisk {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if buf.len() > self.left {
+            return Err(std::io::Error::other("no space left (test)"));
+        }
+        self.left -= buf.len();
+        self.inner.write(buf)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl std::io::Seek for FullDisk {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.inner.seek(pos)
+    }
+}
+
+#[test]
+fn an_output_that_fails_midway_ends_the_write_with_its_error() {
+    // 3 001 rows: a dozen batches of the serializing thread and several chunks, so that the
+    // failure finds the serializer with batches in flight (it must stop, not hang).
+    let config = short_config(3.0);
+    let dir = TempDir::new("mcap-full-disk");
+    adrc_sim::write_run_log(&config, Law::Adrc, &dir.log()).unwrap();
+    let replay = adrc_log::replay::replay(&dir.log()).unwrap();
+    let summary = replay.recorder.signal_summary();
+    let input = adrc_log::mcap::Input {
+        rows: &replay.rows,
+        summary: &summary,
+        mode: "in-process",
+        timing: false,
+        time_base: &adrc_log::mcap::TimeBase::Simulated,
+    };
+    let whole = |left| FullDisk {
+        inner: std::io::Cursor::new(Vec::new()),
+        left,
+    };
+    let mut out = whole(usize::MAX);
+    adrc_log::mcap::write_mcap(&mut out, &input).unwrap();
+    let size = out.inner.get_ref().len();
+    assert!(size > 100_000, "{size} bytes");
+    for left in [0, 1_000, size / 3, size - 1] {
+        let e = adrc_log::mcap::write_mcap(whole(left), &input).unwrap_err();
+        assert!(
+            e.to_string().contains("no space left"),
+            "after {left} bytes: {e}"
+        );
+    }
+}
