@@ -4,8 +4,9 @@
 #   scripts/launch.sh [--config FILE] [--mode realtime|lockstep] [--out DIR] [--prefix P]
 #                     [--law adrc|quaternion-pd] [--bin-dir DIR] [--no-build] [--no-figures]
 #                     [--mcap] [--processes FILE] [--restart never|on-failure] [--restart-delay S]
-#                     [--max-restarts N]
-#                     [--fault kill:NAME@WHEN | freeze:NAME@WHEN+D | restart:NAME@WHEN]...
+#                     [--max-restarts N] [--standby controller,observer]
+#                     [--fault kill:NAME@WHEN | freeze:NAME@WHEN+D | restart:NAME@WHEN
+#                              | corrupt:NAME@WHEN]...
 #
 # Builds the release binaries (unless --no-build or --bin-dir), then runs adrc-launch, which
 # does the rest: `scripts/launch.sh --help` for every option and the exit statuses. With no

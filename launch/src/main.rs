@@ -72,8 +72,9 @@ struct Args {
     /// Restarts after failures at most, per process.
     #[arg(long, value_name = "N", default_value_t = 5)]
     max_restarts: u32,
-    /// Inject a fault: kill:NAME@WHEN, freeze:NAME@WHEN+D or restart:NAME@WHEN. WHEN is T
-    /// (seconds after the plant's tick 0) or kN (N periods after it); D in s.
+    /// Inject a fault: kill:NAME@WHEN, freeze:NAME@WHEN+D, restart:NAME@WHEN or
+    /// corrupt:NAME@WHEN (a controller or observer, or its standby NAME-b, publishes NaN from
+    /// WHEN on). WHEN is T (seconds after the plant's tick 0) or kN (N periods after it); D in s.
     #[arg(long, value_name = "SPEC", action = clap::ArgAction::Append)]
     fault: Vec<Fault>,
     /// Internal: the guardian of a launcher (see the adrc-launch guard module).
