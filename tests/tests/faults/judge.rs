@@ -575,7 +575,7 @@ pub fn explains(c: &Cluster, e: &Episode) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::RECOVERY_BOUND_TICKS;
+    use crate::bounds::RECOVERY_BOUND_TICKS;
 
     /// Which recorded episodes the data explains, on the numbers of the CI run that failed a
     /// monitor freeze for an episode the VM caused: the observer unscheduled from ≈1062, 81 bad
