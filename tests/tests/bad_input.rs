@@ -3,7 +3,7 @@
 //! connect; unreadable, malformed and out-of-range config files give one clear error each and
 //! leave nothing behind; a second process of a role already running on the prefix is refused.
 //!
-//! The malformed samples come from `adrc-inject` (tests/src/bin/adrc-inject.rs), a test-only
+//! The malformed samples come from `adrc-inject` (tests/src/bin/adrc-inject/), a test-only
 //! node that joins the run without a role lock and publishes corrupted copies of the newest
 //! real sample of one stream. Kinds (see the injector for what each means to a reader): `nan`
 //! (NaN, +Inf, −Inf in every float field in turn), `out-of-order` (5 ticks back, a tick every
