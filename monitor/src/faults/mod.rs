@@ -64,10 +64,12 @@
 //! or the observer only when the nodes of all its replicas are dead; its `restarts` are its
 //! replicas'.
 //!
-//! The parts: the detector applying these rules ([`FaultDetector`], `detector.rs`); what it
-//! reports, the `faults` object of `summary.json` ([`Faults`], [`Episode`], `episodes.rs`);
-//! the lines printed as it happens ([`FaultEvent`], `events.rs`); and what a monitor hands
-//! the one continuing its run ([`FaultRecord`], `record.rs`).
+//! The parts: the detector applying these rules ([`FaultDetector`]: its state and the rules
+//! of the States and rows in `detector.rs`, the episodes they open and close in `track.rs`, the
+//! replicas in `replicas.rs`, silence and liveness in `liveness.rs`, the handover in
+//! `restore.rs`); what it reports, the `faults` object of `summary.json` ([`Faults`],
+//! [`Episode`], `episodes.rs`); the lines printed as it happens ([`FaultEvent`], `events.rs`);
+//! and what a monitor hands the one continuing its run ([`FaultRecord`], `record.rs`).
 
 use std::fmt;
 
@@ -78,9 +80,13 @@ use adrc_common::replica::{Replica, LATE_COPY_TICKS};
 mod detector;
 mod episodes;
 mod events;
+mod liveness;
 mod record;
+mod replicas;
+mod restore;
 #[cfg(test)]
 mod tests;
+mod track;
 
 pub use detector::FaultDetector;
 pub use episodes::{Episode, Faults, How, ReplicaFaults, RoleFaults, RunCounters};
