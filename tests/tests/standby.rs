@@ -132,14 +132,36 @@ fn log(out: &std::path::Path, name: &str) -> String {
     fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
-#[test]
-fn lockstep_with_standby_and_no_fault_equals_sim() {
-    let _serial = machine_serial();
-    let (run, out, sim) = lockstep_with_standby("sb-none", &[]);
+/// `ticks.csv` of `out`, cut to its signal columns, is `sim`'s byte for byte.
+fn assert_signals_are_sims(out: &std::path::Path, sim: &std::path::Path) {
     assert_same_bytes(
         &signal_columns(&out.join("ticks.csv")),
         &sim.join("ticks.csv"),
     );
+}
+
+/// Every reader of `role` failed over once, to its replica b, and b served to the end: the
+/// plant for the controller, both controllers for the observer.
+fn assert_one_failover_to_b(out: &std::path::Path, role: &str) {
+    let readers: &[&str] = match role {
+        "controller" => &["plant"],
+        "observer" => &["controller", "controller-b"],
+        other => panic!("no replicas of {other}"),
+    };
+    for reader in readers {
+        let text = log(out, reader);
+        assert!(
+            text.contains(&format!("1 failover(s), {role} b serving at the end")),
+            "{reader} failed over once, to {role} b:\n{text}"
+        );
+    }
+}
+
+#[test]
+fn lockstep_with_standby_and_no_fault_equals_sim() {
+    let _serial = machine_serial();
+    let (run, out, sim) = lockstep_with_standby("sb-none", &[]);
+    assert_signals_are_sims(&out, &sim);
     let summary = read_json(&out.join("summary.json"));
     assert_eq!(
         summary["rejected_samples"], 0,
@@ -157,15 +179,8 @@ fn lockstep_with_standby_and_no_fault_equals_sim() {
 fn lockstep_sigkill_of_the_serving_controller_changes_nothing_in_ticks_csv() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-ctl", &["kill:controller@0.02"]);
-    assert_same_bytes(
-        &signal_columns(&out.join("ticks.csv")),
-        &sim.join("ticks.csv"),
-    );
-    let plant = log(&out, "plant");
-    assert!(
-        plant.contains("1 failover(s), controller b serving at the end"),
-        "the plant failed over once, to b:\n{plant}"
-    );
+    assert_signals_are_sims(&out, &sim);
+    assert_one_failover_to_b(&out, "controller");
     run.finish();
 }
 
@@ -173,17 +188,8 @@ fn lockstep_sigkill_of_the_serving_controller_changes_nothing_in_ticks_csv() {
 fn lockstep_sigkill_of_the_serving_observer_changes_nothing_in_ticks_csv() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-obs", &["kill:observer@0.02"]);
-    assert_same_bytes(
-        &signal_columns(&out.join("ticks.csv")),
-        &sim.join("ticks.csv"),
-    );
-    for controller in ["controller", "controller-b"] {
-        let text = log(&out, controller);
-        assert!(
-            text.contains("1 failover(s), observer b serving at the end"),
-            "{controller} failed over once, to observer b:\n{text}"
-        );
-    }
+    assert_signals_are_sims(&out, &sim);
+    assert_one_failover_to_b(&out, "observer");
     run.finish();
 }
 
@@ -191,15 +197,8 @@ fn lockstep_sigkill_of_the_serving_observer_changes_nothing_in_ticks_csv() {
 fn lockstep_corrupt_serving_controller_is_rejected_and_the_standby_serves() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-cor", &["corrupt:controller@0.02"]);
-    assert_same_bytes(
-        &signal_columns(&out.join("ticks.csv")),
-        &sim.join("ticks.csv"),
-    );
-    let plant = log(&out, "plant");
-    assert!(
-        plant.contains("1 failover(s), controller b serving at the end"),
-        "the plant failed over once, to b:\n{plant}"
-    );
+    assert_signals_are_sims(&out, &sim);
+    assert_one_failover_to_b(&out, "controller");
     // Every NaN Torque of a is rejected and counted, by the plant among others.
     let summary = read_json(&out.join("summary.json"));
     let by_plant = summary["rejected_by"]["plant"].as_u64().unwrap_or(0);
@@ -215,17 +214,8 @@ fn lockstep_corrupt_serving_controller_is_rejected_and_the_standby_serves() {
 fn lockstep_corrupt_serving_observer_is_rejected_and_the_standby_serves() {
     let _serial = machine_serial();
     let (run, out, sim) = lockstep_with_standby("sb-coro", &["corrupt:observer@0.02"]);
-    assert_same_bytes(
-        &signal_columns(&out.join("ticks.csv")),
-        &sim.join("ticks.csv"),
-    );
-    for controller in ["controller", "controller-b"] {
-        let text = log(&out, controller);
-        assert!(
-            text.contains("1 failover(s), observer b serving at the end"),
-            "{controller} failed over once, to observer b:\n{text}"
-        );
-    }
+    assert_signals_are_sims(&out, &sim);
+    assert_one_failover_to_b(&out, "observer");
     // Both controllers reject each NaN Estimate of a.
     let summary = read_json(&out.join("summary.json"));
     let by_controller = summary["rejected_by"]["controller"].as_u64().unwrap_or(0);
