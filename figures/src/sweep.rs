@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use plotters::prelude::*;
 
 use crate::plot::{
-    draw_centered, finite_min_max, header, new_root, nice_step, padded, panel_chart, superscript,
-    ticks, Axis, LegendEntry, Mark, OrPlot, TickFmt, C_BLACK, C_BLUE, C_GREEN, C_ORANGE, C_RED,
-    DESC_SIZE, FIG_TITLE_BAND, FIG_TITLE_SIZE, TICK_SIZE,
+    draw_centered, finite_min_max, header, new_root, nice_step, padded, panel_chart, y_description,
+    y_tick_label, Axis, LegendEntry, Mark, OrPlot, TickFmt, C_BLACK, C_BLUE, C_GREEN, C_ORANGE,
+    C_RED, DESC_SIZE, FIG_TITLE_BAND, FIG_TITLE_SIZE, TICK_SIZE,
 };
 use crate::text::{Label, FAMILY};
 use crate::FigureError;
@@ -104,36 +104,18 @@ pub fn render_sweep_chart(path: &Path, chart: &SweepChart) -> Result<PathBuf, Fi
     let y_step = if log { 1.0 } else { nice_step(y_lo, y_hi, 8) };
     let x_fmt = TickFmt::for_axis(x_step, x_lo, x_hi);
     let y_fmt = TickFmt::for_axis(y_step, y_lo, y_hi);
-    let y_desc = if log {
-        format!("{} (log scale)", chart.y_desc)
-    } else {
-        chart.y_desc.clone()
-    };
+    let y_desc = y_description(&chart.y_desc, log);
     let mut ctx = panel_chart(&area)
         .build_cartesian_2d(
-            Axis {
-                lo: x_lo,
-                hi: x_hi,
-                keys: ticks(x_lo, x_hi, x_step),
-            },
-            Axis {
-                lo: y_lo,
-                hi: y_hi,
-                keys: ticks(y_lo, y_hi, y_step),
-            },
+            Axis::stepped(x_lo, x_hi, x_step),
+            Axis::stepped(y_lo, y_hi, y_step),
         )
         .or_plot(path)?;
     ctx.configure_mesh()
         .x_desc(chart.x_desc.as_str())
         .y_desc(y_desc.as_str())
         .x_label_formatter(&|v| x_fmt.format(*v, x_step))
-        .y_label_formatter(&|v| {
-            if log {
-                format!("10{}", superscript(v.round() as i64))
-            } else {
-                y_fmt.format(*v, y_step)
-            }
-        })
+        .y_label_formatter(&|v| y_tick_label(*v, log, &y_fmt, y_step))
         .label_style((FAMILY, TICK_SIZE))
         .axis_desc_style((FAMILY, DESC_SIZE))
         .bold_line_style(RGBColor(222, 222, 222))

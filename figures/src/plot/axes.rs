@@ -12,6 +12,35 @@ pub(crate) struct Axis {
     pub keys: Vec<f64>,
 }
 
+impl Axis {
+    /// `lo..hi` with a tick at every multiple of `step` inside it.
+    pub(crate) fn stepped(lo: f64, hi: f64, step: f64) -> Axis {
+        Axis {
+            lo,
+            hi,
+            keys: ticks(lo, hi, step),
+        }
+    }
+}
+
+/// A y axis' description, marked when the axis is log₁₀ (its values are exponents).
+pub(crate) fn y_description(desc: &str, log: bool) -> String {
+    if log {
+        format!("{desc} (log scale)")
+    } else {
+        desc.to_string()
+    }
+}
+
+/// A y tick label: `10ⁿ` on a log₁₀ axis (`v` is the exponent), else `v` in `fmt`.
+pub(crate) fn y_tick_label(v: f64, log: bool, fmt: &TickFmt, step: f64) -> String {
+    if log {
+        format!("10{}", superscript(v.round() as i64))
+    } else {
+        fmt.format(v, step)
+    }
+}
+
 impl Ranged for Axis {
     type FormatOption = DefaultFormatting;
     type ValueType = f64;

@@ -55,11 +55,7 @@ pub(super) fn bar_panel(
     let n = chart.groups.len().max(1);
     let x_keys: Vec<f64> = (0..n).map(|i| i as f64).collect();
     let labels: Vec<String> = chart.groups.iter().map(|g| g.label.clone()).collect();
-    let y_desc = if log {
-        format!("{} (log scale)", chart.y_desc)
-    } else {
-        chart.y_desc.clone()
-    };
+    let y_desc = y_description(&chart.y_desc, log);
 
     let mut ctx = panel_chart(&body)
         .build_cartesian_2d(
@@ -86,13 +82,7 @@ pub(super) fn bar_panel(
                 String::new()
             }
         })
-        .y_label_formatter(&|v| {
-            if log {
-                format!("10{}", superscript(v.round() as i64))
-            } else {
-                y_fmt.format(*v, y_step)
-            }
-        })
+        .y_label_formatter(&|v| y_tick_label(*v, log, &y_fmt, y_step))
         .x_label_style((FAMILY, DESC_SIZE))
         .y_label_style((FAMILY, TICK_SIZE))
         .axis_desc_style((FAMILY, DESC_SIZE))

@@ -19,7 +19,9 @@ mod frame;
 mod series;
 mod style;
 
-pub(crate) use axes::{finite_min_max, nice_step, padded, superscript, ticks, Axis, TickFmt};
+pub(crate) use axes::{
+    finite_min_max, nice_step, padded, ticks, y_description, y_tick_label, Axis, TickFmt,
+};
 pub(crate) use data::{BarChart, BarGroup, Column, LegendEntry, Line, Mark, TimePanel};
 pub(crate) use frame::{bar_figure, draw_centered, header, new_root, time_figure};
 pub(crate) use series::panel_chart;

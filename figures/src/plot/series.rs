@@ -116,16 +116,8 @@ pub(super) fn time_panel(
 
     let mut chart = panel_chart(&body)
         .build_cartesian_2d(
-            Axis {
-                lo: x_lo,
-                hi: x_hi,
-                keys: ticks(x_lo, x_hi, x_step),
-            },
-            Axis {
-                lo: y_lo,
-                hi: y_hi,
-                keys: ticks(y_lo, y_hi, y_step),
-            },
+            Axis::stepped(x_lo, x_hi, x_step),
+            Axis::stepped(y_lo, y_hi, y_step),
         )
         .or_plot(path)?;
     chart
