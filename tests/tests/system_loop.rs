@@ -29,24 +29,6 @@ const RUN_TIMEOUT: Duration = Duration::from_secs(90);
 /// Watchdog of a process that must fail fast or print its help.
 const QUICK_TIMEOUT: Duration = Duration::from_secs(15);
 
-/// The summary fields `sim` writes that depend only on the trajectory: a lockstep run's monitor
-/// must report the same values as the in-process reference.
-const DETERMINISTIC_SUMMARY_FIELDS: &[&str] = &[
-    "law",
-    "ticks",
-    "period_s",
-    "ise_beta",
-    "ise_omega_e",
-    "qv_norm_final",
-    "qv_norm_at_0_5s",
-    "max_abs_torque_nm",
-    "torque_limit_nm",
-    "torque_bound_violations",
-    "deadline_misses",
-    "failsafe_ticks",
-    "degraded_ticks",
-];
-
 fn field<'a>(summary: &'a Value, key: &str, file: &Path) -> &'a Value {
     summary
         .get(key)
@@ -96,7 +78,7 @@ fn lockstep_matches_sim(tag: &str, law: Law, horizon_s: f64, tune: impl FnOnce(&
             "`{key}` of a lockstep run"
         );
     }
-    for key in DETERMINISTIC_SUMMARY_FIELDS {
+    for key in support::TRAJECTORY_FIELDS {
         assert_eq!(
             field(&summary, key, &s_file),
             field(&sim_summary, key, &r_file),

@@ -43,22 +43,7 @@ pub(crate) const QUICK_TIMEOUT: Duration = Duration::from_secs(15);
 /// The processes of the loop, in `rejected_by`'s order.
 pub(crate) const PROCESSES: [&str; 4] = ["plant", "controller", "observer", "monitor"];
 
-/// The `summary.json` fields `sim` writes that depend only on the trajectory.
-pub(crate) const TRAJECTORY_FIELDS: &[&str] = &[
-    "law",
-    "ticks",
-    "period_s",
-    "ise_beta",
-    "ise_omega_e",
-    "qv_norm_final",
-    "qv_norm_at_0_5s",
-    "max_abs_torque_nm",
-    "torque_limit_nm",
-    "torque_bound_violations",
-    "deadline_misses",
-    "failsafe_ticks",
-    "degraded_ticks",
-];
+pub(crate) use crate::support::TRAJECTORY_FIELDS;
 
 pub(crate) fn injector() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_adrc-inject"))

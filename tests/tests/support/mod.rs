@@ -32,7 +32,10 @@ pub use self::{
         finish_loop, run_with_standby, standby_args, start_loop, start_peers, start_plant,
     },
     machine::{machine_serial, other_loops_running, serial, wait_for_other_loops, MachineGuard},
-    outputs::{attitude_errors, csv_rows, flag, longest_run, read_json, read_ticks, tail, TickRow},
+    outputs::{
+        attitude_errors, csv_rows, flag, longest_run, read_json, read_ticks, tail, TickRow,
+        TRAJECTORY_FIELDS,
+    },
     paths::{
         bin, bin_dir, files_below, leftover_files, unique_prefix, workspace_dir, ICEORYX_ROOT,
     },

@@ -185,3 +185,21 @@ pub fn longest_run(ticks: &[u64]) -> u64 {
     }
     best
 }
+
+/// The `summary.json` fields `sim` writes that depend only on the trajectory: a lockstep run's
+/// monitor must report the same values as the in-process reference.
+pub const TRAJECTORY_FIELDS: &[&str] = &[
+    "law",
+    "ticks",
+    "period_s",
+    "ise_beta",
+    "ise_omega_e",
+    "qv_norm_final",
+    "qv_norm_at_0_5s",
+    "max_abs_torque_nm",
+    "torque_limit_nm",
+    "torque_bound_violations",
+    "deadline_misses",
+    "failsafe_ticks",
+    "degraded_ticks",
+];
